@@ -31,16 +31,17 @@ from insproc import earth, kalman
 from insproc.errors import NumericalError
 from insproc.estimation import measurements as meas
 from insproc.estimation.correction import apply_correction, lever_arm_update, mounting_update
+from insproc.estimation.history import NOMINAL, HistoryBuffer, MemoryStore
 from insproc.estimation.propagation import (advance_plain, core_noise, gnss_position_velocity,
                                              joseph_update, layout_offsets, mean_compensated,
-                                             propagate_core)
+                                             propagate_core, record_nominal)
 from insproc.estimation.states import CROSS_COUPLING_INDEX, INS15, StateLayout
 from insproc.nav.increments import compute_increments
 from insproc.nav.mechanization import NavState, ned_kernel
 from insproc.sensors.spec import ImuErrorSpec
 from insproc.timeseries import GnssData, ImuData, MagData, Trajectory
 
-__all__ = ["FilterSettings", "ForwardResult", "run_forward", "MEASUREMENT_TYPES"]
+__all__ = ["FilterSettings", "ForwardResult", "run_forward", "MEASUREMENT_TYPES", "euler_sigma"]
 
 MEASUREMENT_TYPES = ("gnss_pos", "gnss_vel", "zupt", "zaru", "zero_pos", "nhc", "mag_heading")
 
@@ -250,7 +251,7 @@ def _initial_covariance(settings: FilterSettings, init: NavState) -> np.ndarray:
     return P
 
 
-def _euler_sigma(P_att: np.ndarray, C_b_n: np.ndarray) -> np.ndarray:
+def euler_sigma(P_att: np.ndarray, C_b_n: np.ndarray) -> np.ndarray:
     """1-sigma roll, pitch, yaw [rad] from attitude-error covariances, for a stack (k, 3, 3).
 
     ``delta_psi_nb_n = T d_euler`` with T's columns the NED axes of roll (C_b_n e_1), pitch
@@ -277,6 +278,7 @@ def run_forward(
     mag: MagData | None = None,
     stationary: np.ndarray | None = None,
     on_progress: Callable[[int, int], None] | None = None,
+    store=None,
 ) -> ForwardResult:
     """Run the forward filter over an IMU record.
 
@@ -295,6 +297,9 @@ def run_forward(
         Per IMU sample: the body is at rest (from a detector); drives ZUPT/ZARU/zero-position.
     on_progress : callable(done, total), optional
         IMU epochs done.
+    store : optional
+        Where the per-epoch history for the RTS smoother goes (estimation.history.MemoryStore
+        or io.store.DiskStore); None: not kept.
 
     Returns
     -------
@@ -366,13 +371,35 @@ def run_forward(
         e_C[k] = C
 
     record(0, 0)
+    rec = store is not None
+    hb = HistoryBuffer(lay.size, store if rec else MemoryStore(), capacity=2048 if rec else 1)
+    l_ba = np.array(settings.l_ba_b, dtype=float)
+    C_b_v = np.array(settings.C_b_v, dtype=float)
+    slip_k = 0.0
+
+    def history_tail(q0: int, q1: int) -> None:
+        hb.nominal[q0:q1, NOMINAL["l_ba_b"]] = l_ba
+        hb.nominal[q0:q1, NOMINAL["C_b_v"]] = C_b_v.ravel()
+        hb.nominal[q0:q1, NOMINAL["slip"]] = slip_k
+
+    def history_row(r: int, idx: int, x_fed, P_prior_r, Phi_r) -> None:
+        q = hb.room(r)
+        record_nominal(hb.nominal[q], pos, vel, C, b_a, b_g, M_a, M_g, G_g)
+        history_tail(q, q + 1)
+        hb.time[q], hb.index[q] = t[idx], idx
+        hb.updated[q] = x_fed is not None
+        hb.dx[q] = 0.0 if x_fed is None else x_fed
+        hb.Phi[q] = Phi_r
+        hb.P_prior[q] = P_prior_r
+        hb.P_post[q] = P
+        hb.fill = q + 1
+
+    if rec:
+        history_row(0, 0, None, P, np.eye(lay.size))
     innov = _Innovations()
     sr_default = np.asarray(settings.gnss_sigma_r_n, dtype=float)
     sv_default = np.asarray(settings.gnss_sigma_v_n, dtype=float)
-    l_ba = np.array(settings.l_ba_b, dtype=float)
     l_bv = np.asarray(settings.l_bv_b, dtype=float)
-    C_b_v = np.array(settings.C_b_v, dtype=float)
-    slip_k = 0.0
     f_b = np.empty(3)
     w_b = np.empty(3)
     compiled_gnss = "l_ba_b" not in lay   # the compiled GNSS models have no lever-arm column
@@ -403,11 +430,18 @@ def run_forward(
     while k0 < events.size:
         if not needs[k0]:
             k1 = int(plain_end[k0])
+            if rec:
+                hb.room(k0 + 1)
+                k1 = min(k1, hb.base + hb.capacity - 1)
             cur = int(advance_plain(events, k0, k1, cur, t, inc.dt, inc.alpha_ib_b, inc.upsilon_ib_b,
                                     pos, vel, C, o_pos, o_vel, o_C, hold, b_a, b_g, M_a, M_g, P, Phi,
                                     noise.S_g, noise.S_a, noise.q_ba, noise.q_bg, noise.tau_a,
                                     noise.tau_g, e_time, e_idx, e_bias, e_Pdiag, e_Lh, e_P_att, e_C,
-                                    *offsets, G_g))
+                                    *offsets, G_g, rec, hb.base, hb.time, hb.index, hb.nominal,
+                                    hb.dx, hb.updated, hb.Phi, hb.P_prior, hb.P_post))
+            if rec:
+                history_tail(k0 + 1 - hb.base, k1 + 1 - hb.base)
+                hb.fill = k1 + 1 - hb.base
             if on_progress is not None:
                 on_progress(int(events[k1 - 1]), n - 1)
             k0 = k1
@@ -426,6 +460,7 @@ def run_forward(
         # 2. covariance propagation
         propagate_core(P, pos[0], pos[2], vel, C, f_b, span, noise.S_g, noise.S_a,
                        noise.q_ba, noise.q_bg, noise.tau_a, noise.tau_g, Phi, w_b, *offsets)
+        P_prior_e = P.copy() if rec else None
         x = np.zeros(lay.size)
         updated = False
         # 3a. GNSS epochs mapped to this IMU epoch, predicted at their exact time
@@ -538,9 +573,16 @@ def run_forward(
                 slip_k -= float(x[lay.slices["slip"]][0])
             o_pos[e], o_vel[e], o_C[e] = pos, vel, C
         record(k_e, e)
+        if rec:
+            history_row(k_e, e, x if updated else None, P_prior_e, Phi)
         cur = e
         if on_progress is not None and (k_e % progress_every == 0 or k_e == events.size):
             on_progress(int(e), n - 1)
+
+    if rec:
+        hb.flush()
+        store.meta.update({"layout": list(lay.labels), "interval_s": k_f * tau,
+                           "hold_height": hold, "coning_sculling": bool(settings.coning_sculling)})
 
     # sigmas at every IMU epoch: linear interpolation between filter epochs
     k = slice(0, events.size + 1)
@@ -550,7 +592,7 @@ def run_forward(
         a = a[k] if a.shape[0] != ti.size else a
         return np.column_stack([np.interp(t, ti, a[:, i]) for i in range(a.shape[1])])
 
-    e_sig_att = _euler_sigma(e_P_att[k], e_C[k])
+    e_sig_att = euler_sigma(e_P_att[k], e_C[k])
     R_N, R_E = earth.radii_of_curvature(e_Lh[k, 0])
     sd_pos = np.sqrt(np.maximum(e_Pdiag[k][:, lay.slices["pos"]], 0.0))
     e_sig_r = sd_pos * np.column_stack([R_N + e_Lh[k, 1], (R_E + e_Lh[k, 1]) * np.cos(e_Lh[k, 0]),

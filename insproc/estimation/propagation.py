@@ -23,6 +23,7 @@ from insproc.nav.mechanization import ned_kernel
 from insproc.sensors.spec import ImuErrorSpec
 
 __all__ = ["CoreNoise", "core_noise", "propagate_core", "propagate_general", "advance_plain",
+           "record_nominal",
            "joseph_update", "layout_offsets", "gnss_position_velocity", "mean_compensated"]
 
 _fill_core = numba.njit(cache=True)(system_model._fill_core)
@@ -185,12 +186,17 @@ def advance_plain(events, k_start, k_stop, cur, t, dt, alpha, upsilon, pos, vel,
                   o_pos, o_vel, o_C, hold, b_a, b_g, M_a, M_g, P, Phi,
                   S_g, S_a, q_ba, q_bg, tau_a, tau_g,
                   e_time, e_idx, e_bias, e_Pdiag, e_Lh, e_P_att, e_C, o_sa, o_sg, o_ma, o_mg,
-                  o_gg, G_g):
+                  o_gg, G_g, rec, h_base, h_time, h_index, h_nominal, h_dx, h_updated, h_Phi,
+                  h_Pprior, h_Ppost):
     """Filter epochs without measurements, compiled: strapdown, propagation, record.
 
     Processes ``events[k_start:k_stop]`` (IMU sample indices) from sample ``cur``; the record
     of event k goes to row k + 1 of the e_* arrays.  Returns the new ``cur``.  See
     forward.run_forward for what each step does; o_* as in :func:`propagate_core`.
+
+    With ``rec`` the smoother's history (estimation.history.HistoryBuffer arrays h_*) gets
+    row ``k + 1 - h_base``: time, sample index, nominal (pos, vel, C, b_a, b_g, M_a, M_g,
+    G_g; the rest of the nominal vector is the caller's), no correction, Phi, P(-) = P(+).
     """
     f_b = np.empty(3)
     w_b = np.empty(3)
@@ -219,8 +225,35 @@ def advance_plain(events, k_start, k_stop, cur, t, dt, alpha, upsilon, pos, vel,
             e_Pdiag[r, i] = P[i, i]
         e_Lh[r, 0] = pos[0]
         e_Lh[r, 1] = pos[2]
+        if rec:
+            q = r - h_base
+            record_nominal(h_nominal[q], pos, vel, C, b_a, b_g, M_a, M_g, G_g)
+            h_time[q] = t[e]
+            h_index[q] = e
+            h_updated[q] = False
+            for i in range(P.shape[0]):
+                h_dx[q, i] = 0.0
+                for j in range(P.shape[0]):
+                    h_Phi[q, i, j] = Phi[i, j]
+                    h_Pprior[q, i, j] = P[i, j]
+                    h_Ppost[q, i, j] = P[i, j]
         cur = e
     return cur
+
+
+@numba.njit(cache=True)
+def record_nominal(out, pos, vel, C, b_a, b_g, M_a, M_g, G_g):
+    """Write the first 48 values of the nominal vector (estimation.history.NOMINAL)."""
+    for i in range(3):
+        out[i] = pos[i]
+        out[3 + i] = vel[i]
+        out[15 + i] = b_a[i]
+        out[18 + i] = b_g[i]
+        for j in range(3):
+            out[6 + 3 * i + j] = C[i, j]
+            out[21 + 3 * i + j] = M_a[i, j]
+            out[30 + 3 * i + j] = M_g[i, j]
+            out[39 + 3 * i + j] = G_g[i, j]
 
 
 @numba.njit(cache=True)

@@ -1,0 +1,330 @@
+"""Rauch-Tung-Striebel backward pass over a stored closed-loop forward run.
+
+Groves book sec. 3.4.2 (eqs. 3.77-3.78); tutorial sec. VII.  The RTS smoother combines the
+forward filter's estimate at epoch k with everything after it::
+
+    A_k     = P_k(+) Phi_{k+1}^T P_{k+1}(-)^-1
+    x_k(s)  = x_k(+) + A_k (x_{k+1}(s) - x_{k+1}(-))
+    P_k(s)  = P_k(+) + A_k (P_{k+1}(s) - P_{k+1}(-)) A_k^T
+
+Closed loop (this filter feeds every estimate back and resets the error state): take the
+error state at epoch k relative to the forward solution *after* that epoch's feedback.  Then
+the forward a-posteriori state is zero, the a-priori state at k + 1 (relative to the
+solution predicted from the corrected one) is zero too, and the smoothed error relative to
+the predicted solution at k + 1 is the smoothed error relative to the corrected one plus
+the correction that was applied there, ``x_{k+1}(s) + dx_{k+1}``.  So::
+
+    delta_k(s) = A_k (delta_{k+1}(s) + dx_{k+1}),    delta_{N-1}(s) = 0
+
+with the same A_k and covariance recursion; exact for the linearised filter whatever the
+epoch had (GNSS, ZUPT, NHC, nothing in an outage).  The smoothed solution is the forward
+solution corrected by ``delta(s)`` with the closed-loop correction of eqs. 91-93.
+
+Between filter epochs the strapdown is re-run from the stored solution with the stored IMU
+compensation (which reproduces the forward solution sample for sample) and corrected by the
+smoothed error interpolated linearly in time between ``delta_k(s)`` (interval start) and
+``delta_{k+1}(s) + dx_{k+1}`` (interval end, relative to the uncorrected prediction): the
+first-order conditional mean of the error inside the interval, which keeps the IMU-rate
+dynamics of the solution (no interpolation of positions).
+
+The matrices are read from the store a chunk at a time, last chunk first, so memory depends
+on the chunk size, not on the length of the log.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from insproc import earth
+from insproc.attitude import rotvec_to_dcm
+from insproc.estimation.history import NOMINAL
+from insproc.estimation.states import CROSS_COUPLING_INDEX, StateLayout
+from insproc.nav.mechanization import ned_kernel
+from insproc.timeseries import Trajectory
+
+__all__ = ["SmoothedEpochs", "rts_backward_chunk", "rts", "smoothed_nominal", "render",
+           "trajectory_between", "epoch_sigmas"]
+
+
+@numba.njit(cache=True)
+def rts_backward_chunk(Phi, P_prior, P_post, dx, has_next, c_ds, c_Ps, c_Phi, c_Pprior, c_dx,
+                       out_ds, out_Ps_diag, out_Ps_att):
+    """Backward RTS recursion over one chunk of epochs, last row first (closed-loop form).
+
+    Parameters
+    ----------
+    Phi, P_prior, P_post : (m, n, n) float64
+        Transition matrix from the previous epoch, a-priori and a-posteriori covariance.
+    dx : (m, n) float64
+        Correction fed back at each epoch (zero where there was no update).
+    has_next : bool
+        False for the last chunk of the run (its last row starts the recursion).
+    c_ds, c_Ps, c_Phi, c_Pprior, c_dx : carry from the epoch after this chunk (in/out):
+        smoothed error, smoothed covariance, and that epoch's Phi, P(-) and dx.
+    out_ds : (m, n); out_Ps_diag : (m, n); out_Ps_att : (m, 3, 3)
+        Smoothed error (relative to the corrected forward solution), diagonal of the smoothed
+        covariance and its attitude block.
+
+    Returns
+    -------
+    bool
+        True (the carry is set for the chunk before).
+
+    Notes
+    -----
+    ``A^T = P(-)^-1 Phi P(+)`` is solved with P(-) scaled to unit diagonal first: the
+    position states in radians and the bias states differ by twelve orders of magnitude.
+    """
+    m, n = dx.shape
+    d = np.empty(n)
+    for r in range(m - 1, -1, -1):
+        Pp = P_post[r]
+        if has_next:
+            for i in range(n):
+                d[i] = c_ds[i] + c_dx[i]
+            s = np.sqrt(np.diag(c_Pprior))
+            Pn = c_Pprior / np.outer(s, s)
+            B = (c_Phi @ Pp) / s.reshape(n, 1)
+            Y = np.linalg.solve(Pn, B)
+            At = Y / s.reshape(n, 1)            # P(-)^-1 Phi P(+)
+            A = At.T.copy()
+            ds = A @ d
+            D = c_Ps - c_Pprior
+            Ps = Pp + A @ D @ At
+            Ps = 0.5 * (Ps + Ps.T)
+        else:
+            ds = np.zeros(n)
+            Ps = Pp.copy()
+            has_next = True
+        for i in range(n):
+            out_ds[r, i] = ds[i]
+            out_Ps_diag[r, i] = Ps[i, i]
+            c_ds[i] = ds[i]
+            c_dx[i] = dx[r, i]
+            for j in range(n):
+                c_Ps[i, j] = Ps[i, j]
+                c_Phi[i, j] = Phi[r, i, j]
+                c_Pprior[i, j] = P_prior[r, i, j]
+        for i in range(3):
+            for j in range(3):
+                out_Ps_att[r, i, j] = Ps[i, j]
+    return has_next
+
+
+@dataclass
+class SmoothedEpochs:
+    """The backward pass's result per filter epoch.
+
+    time, index : (N,) epoch time [s] and IMU sample index
+    nominal : (N, 61) forward solution after each epoch's feedback (estimation.history)
+    dx : (N, n) forward corrections; delta : (N, n) smoothed errors relative to ``nominal``
+    P_diag : (N, n) smoothed covariance diagonal; P_att : (N, 3, 3) its attitude block
+    """
+
+    time: np.ndarray
+    index: np.ndarray
+    nominal: np.ndarray
+    dx: np.ndarray
+    delta: np.ndarray
+    P_diag: np.ndarray
+    P_att: np.ndarray
+
+
+def rts(store, on_progress=None) -> SmoothedEpochs:
+    """Run the backward pass over a store filled by ``run_forward(..., store=store)``."""
+    light = store.light()
+    N, n = light["dx"].shape
+    delta = np.empty((N, n))
+    P_diag = np.empty((N, n))
+    P_att = np.empty((N, 3, 3))
+    c_ds, c_dx = np.zeros(n), np.zeros(n)
+    c_Ps, c_Phi, c_Pprior = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
+    has_next = False
+    hi = N
+    for chunk in store.reversed_chunks():
+        m = chunk["Phi"].shape[0]
+        lo = hi - m
+        has_next = rts_backward_chunk(
+            np.ascontiguousarray(chunk["Phi"]), np.ascontiguousarray(chunk["P_prior"]),
+            np.ascontiguousarray(chunk["P_post"]), np.ascontiguousarray(light["dx"][lo:hi]),
+            has_next, c_ds, c_Ps, c_Phi, c_Pprior, c_dx, delta[lo:hi], P_diag[lo:hi], P_att[lo:hi])
+        hi = lo
+        if on_progress is not None:
+            on_progress(N - lo, N)
+    if hi != 0:
+        raise ValueError(f"the store's chunks hold {N - hi} epochs, its light arrays {N}")
+    return SmoothedEpochs(time=light["time"], index=light["index"].astype(np.int64),
+                          nominal=light["nominal"], dx=light["dx"], delta=delta, P_diag=P_diag,
+                          P_att=P_att)
+
+
+def smoothed_nominal(nominal: np.ndarray, delta: np.ndarray, layout: StateLayout) -> np.ndarray:
+    """The nominal vectors corrected by errors ``delta`` (closed-loop correction, eqs. 91-93).
+
+    Navigation states, lever arm, mounting and sideslip are estimate-minus-truth errors
+    (subtracted); bias, scale-factor, cross-coupling and g-sensitivity states are residuals
+    (added to the compensation), as in the forward filter's feedback.
+    """
+    out = np.array(nominal, dtype=float, copy=True)
+    sl = layout.slices
+    N = out.shape[0]
+    out[:, NOMINAL["pos"]] -= delta[:, sl["pos"]]
+    out[:, NOMINAL["vel"]] -= delta[:, sl["vel"]]
+    C = out[:, NOMINAL["C_b_n"]].reshape(N, 3, 3)
+    out[:, NOMINAL["C_b_n"]] = (rotvec_to_dcm(-delta[:, sl["att"]]) @ C).reshape(N, 9)
+    out[:, NOMINAL["b_a"]] += delta[:, sl["b_a"]]
+    out[:, NOMINAL["b_g"]] += delta[:, sl["b_g"]]
+    for key, s_name, m_name in (("M_a", "s_a", "m_a"), ("M_g", "s_g", "m_g")):
+        M = out[:, NOMINAL[key]].reshape(N, 3, 3)
+        if s_name in layout:
+            for i in range(3):
+                M[:, i, i] += delta[:, sl[s_name].start + i]
+        if m_name in layout:
+            for k, (i, j) in enumerate(CROSS_COUPLING_INDEX):
+                M[:, i, j] += delta[:, sl[m_name].start + k]
+        out[:, NOMINAL[key]] = M.reshape(N, 9)
+    if "G_g" in layout:
+        out[:, NOMINAL["G_g"]] += delta[:, sl["G_g"]]
+    if "l_ba_b" in layout:
+        out[:, NOMINAL["l_ba_b"]] -= delta[:, sl["l_ba_b"]]
+    if "mount" in layout:
+        Cv = out[:, NOMINAL["C_b_v"]].reshape(N, 3, 3)
+        out[:, NOMINAL["C_b_v"]] = (rotvec_to_dcm(-delta[:, sl["mount"]]) @ Cv).reshape(N, 9)
+    if "slip" in layout:
+        out[:, NOMINAL["slip"]] -= delta[:, sl["slip"]]
+    return out
+
+
+@numba.njit(cache=True)
+def _correct(pos, vel, C, e):
+    """Remove the errors e = (att, vel, pos) from one solution, in place (eqs. 91-93)."""
+    for i in range(3):
+        vel[i] -= e[3 + i]
+        pos[i] -= e[6 + i]
+    a = np.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    if a == 0.0:
+        return
+    if a < 1e-4:
+        k1 = 1.0 - a * a / 6.0
+        k2 = 0.5 - a * a / 24.0
+    else:
+        k1 = np.sin(a) / a
+        k2 = (1.0 - np.cos(a)) / (a * a)
+    S = np.zeros((3, 3))
+    S[0, 1], S[0, 2], S[1, 2] = -e[2], e[1], -e[0]      # [e_att x]
+    S[1, 0], S[2, 0], S[2, 1] = e[2], -e[1], e[0]
+    R = np.eye(3) - k1 * S + k2 * (S @ S)       # rotvec_to_dcm(-e_att)
+    Cn = R @ C
+    for i in range(3):
+        for j in range(3):
+            C[i, j] = Cn[i, j]
+
+
+@numba.njit(cache=True)
+def render(r0, r1, t, dt, alpha, upsilon, index, nominal, err_start, err_end, hold,
+           out_pos, out_vel, out_C):
+    """The IMU-rate solution over epochs r0..r1, re-integrated and corrected.
+
+    Sample ``j`` of the record goes to row ``j - index[r0]`` of the out arrays, which hold
+    ``index[r1] - index[r0] + 1`` rows.  Each interval (index[r], index[r+1]] is integrated
+    from ``nominal[r]`` with its compensation (b_a, b_g, M_a, M_g, G_g), the samples inside
+    corrected by ``(1 - u) err_start[r] + u err_end[r + 1]`` (u: fraction of the interval),
+    the epoch samples by ``err_start``.  err_* hold (att, vel, pos) errors, (N, 9).
+    """
+    base = index[r0]
+    pos = np.empty(3)
+    vel = np.empty(3)
+    C = np.empty((3, 3))
+    b_a = np.empty(3)
+    b_g = np.empty(3)
+    M_a = np.empty((3, 3))
+    M_g = np.empty((3, 3))
+    G_g = np.empty((3, 3))
+    e = np.empty(9)
+    for r in range(r0, r1 + 1):
+        nom = nominal[r]
+        for i in range(3):
+            pos[i] = nom[i]
+            vel[i] = nom[3 + i]
+            b_a[i] = nom[15 + i]
+            b_g[i] = nom[18 + i]
+            for j in range(3):
+                C[i, j] = nom[6 + 3 * i + j]
+                M_a[i, j] = nom[21 + 3 * i + j]
+                M_g[i, j] = nom[30 + 3 * i + j]
+                G_g[i, j] = nom[39 + 3 * i + j]
+        q = index[r] - base
+        out_pos[q] = pos
+        out_vel[q] = vel
+        out_C[q] = C
+        _correct(out_pos[q], out_vel[q], out_C[q], err_start[r])
+        if r == r1:
+            break
+        s = index[r]
+        f = index[r + 1]
+        ned_kernel(dt[s:f], alpha[s:f], upsilon[s:f], pos, vel, C,
+                   out_pos[s + 1 - base:f + 1 - base], out_vel[s + 1 - base:f + 1 - base],
+                   out_C[s + 1 - base:f + 1 - base], hold, s, b_a, b_g, M_a, M_g, G_g)
+        span = t[f] - t[s]
+        for j in range(s + 1, f):
+            u = (t[j] - t[s]) / span
+            for i in range(9):
+                e[i] = (1.0 - u) * err_start[r, i] + u * err_end[r + 1, i]
+            _correct(out_pos[j - base], out_vel[j - base], out_C[j - base], e)
+
+
+def epoch_sigmas(P_diag: np.ndarray, P_att: np.ndarray, nominal: np.ndarray,
+                 layout: StateLayout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """1-sigma NED position [m], velocity [m/s] and roll/pitch/yaw [rad] per epoch."""
+    from insproc.estimation.forward import euler_sigma
+
+    L = nominal[:, 0]
+    h = nominal[:, 2]
+    R_N, R_E = earth.radii_of_curvature(L)
+    sd_pos = np.sqrt(np.maximum(P_diag[:, layout.slices["pos"]], 0.0))
+    sig_r = sd_pos * np.column_stack([R_N + h, (R_E + h) * np.cos(L), np.ones(L.size)])
+    sig_v = np.sqrt(np.maximum(P_diag[:, layout.slices["vel"]], 0.0))
+    C = nominal[:, NOMINAL["C_b_n"]].reshape(-1, 3, 3)
+    return sig_r, sig_v, euler_sigma(P_att, C)
+
+
+def trajectory_between(r0: int, r1: int, imu_time: np.ndarray, inc, epochs: SmoothedEpochs,
+                       layout: StateLayout, *, hold_height: bool, smoothed: bool = True
+                       ) -> Trajectory:
+    """The IMU-rate trajectory over epochs r0..r1 (samples index[r0]..index[r1]).
+
+    With ``smoothed`` the RTS solution with smoothed sigmas and biases; otherwise the forward
+    solution re-run from the store (sigmas then from the smoothed covariance too, so use
+    the forward result for forward sigmas).
+    """
+    idx = epochs.index
+    core = slice(0, 9)
+    if smoothed:
+        err_start = np.ascontiguousarray(epochs.delta[:, core])
+        err_end = np.ascontiguousarray(epochs.delta[:, core] + epochs.dx[:, core])
+    else:
+        err_start = np.zeros((idx.size, 9))
+        err_end = err_start
+    m = int(idx[r1] - idx[r0] + 1)
+    o_pos, o_vel, o_C = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3, 3))
+    render(r0, r1, imu_time, inc.dt, inc.alpha_ib_b, inc.upsilon_ib_b, idx,
+           np.ascontiguousarray(epochs.nominal), err_start, err_end, hold_height, o_pos, o_vel, o_C)
+    t = imu_time[idx[r0]: idx[r1] + 1]
+    ep = slice(r0, r1 + 1)
+    nom = smoothed_nominal(epochs.nominal[ep], epochs.delta[ep] if smoothed
+                           else np.zeros_like(epochs.delta[ep]), layout)
+    sig_r, sig_v, sig_e = epoch_sigmas(epochs.P_diag[ep], epochs.P_att[ep], nom, layout)
+    te = epochs.time[ep]
+
+    def interp(a):
+        return np.column_stack([np.interp(t, te, a[:, i]) for i in range(a.shape[1])])
+
+    b = interp(np.column_stack([nom[:, NOMINAL["b_a"]], nom[:, NOMINAL["b_g"]]]))
+    extra = {f"accel_bias_{a}": b[:, i] for i, a in enumerate("xyz")}
+    extra.update({f"gyro_bias_{a}": b[:, 3 + i] for i, a in enumerate("xyz")})
+    return Trajectory(time=t, L_b=o_pos[:, 0], lambda_b=o_pos[:, 1], h_b=o_pos[:, 2],
+                      v_eb_n=o_vel, C_b_n=o_C, sigma_r_n=interp(sig_r), sigma_v_n=interp(sig_v),
+                      sigma_euler=interp(sig_e), extra=extra)

@@ -1,0 +1,92 @@
+"""The RTS backward pass equals batch least squares on a linear-Gaussian model.
+
+Constant-velocity model in one axis, position measured every epoch but in a gap, run as a
+closed-loop filter (the estimate is kept in a nominal state and the error state reset after
+every update), exactly as the navigation filter stores it.  The batch solution minimises
+the prior, process-noise and measurement terms over all states at once; RTS must give the
+same means and the same marginal covariances to rounding, across chunk boundaries.
+"""
+
+import numpy as np
+import pytest
+
+from insproc import kalman
+from insproc.estimation.history import MemoryStore
+from insproc.estimation.smoother import rts
+
+
+def closed_loop_cv(N, dt, q, r, gap, rng, chunk):
+    Phi = np.array([[1.0, dt], [0.0, 1.0]])
+    Q = q * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
+    H = np.array([[1.0, 0.0]])
+    x_true = np.zeros((N, 2))
+    x_true[0] = [0.0, 1.0]
+    Lq = np.linalg.cholesky(Q)
+    for k in range(1, N):
+        x_true[k] = Phi @ x_true[k - 1] + Lq @ rng.normal(size=2)
+    y = x_true[:, 0] + rng.normal(size=N) * np.sqrt(r)
+    x0, P0 = np.array([0.5, 0.5]), np.diag([1.0, 1.0])
+    has = np.ones(N, bool)
+    has[gap] = False
+    store = MemoryStore()
+    rows = {k: [] for k in ("time", "index", "nominal", "dx", "updated", "Phi", "P_prior", "P_post")}
+    nominal = np.zeros((N, 2))
+    x_nom, P = x0.copy(), P0.copy()
+    for k in range(N):
+        Phi_k = np.eye(2) if k == 0 else Phi
+        if k > 0:
+            x_nom = Phi @ x_nom
+            P = Phi @ P @ Phi.T + Q
+        P_prior = P.copy()
+        dx = np.zeros(2)
+        if has[k]:
+            # error state: truth minus estimate; z = y - H x_nom = H dx + noise
+            res = kalman.update(np.zeros(2), P, np.array([y[k] - x_nom[0]]), H, np.array([[r]]))
+            dx, P = res.x, res.P
+            x_nom = x_nom + dx
+        nominal[k] = x_nom
+        for name, v in (("time", k * dt), ("index", k), ("nominal", np.r_[x_nom, np.zeros(59)]),
+                        ("dx", dx), ("updated", has[k]), ("Phi", Phi_k), ("P_prior", P_prior),
+                        ("P_post", P)):
+            rows[name].append(v)
+        if len(rows["time"]) == chunk or k == N - 1:
+            store.append({name: np.array(v) for name, v in rows.items()})
+            rows = {name: [] for name in rows}
+    return store, nominal, (Phi, Q, H, r, x0, P0, y, has)
+
+
+def batch(N, Phi, Q, H, r, x0, P0, y, has):
+    n = 2 * N
+    A = np.zeros((n, n))
+    b = np.zeros(n)
+    P0i, Qi = np.linalg.inv(P0), np.linalg.inv(Q)
+    A[:2, :2] += P0i
+    b[:2] += P0i @ x0
+    for k in range(1, N):
+        i, j = slice(2 * k - 2, 2 * k), slice(2 * k, 2 * k + 2)
+        # (x_k - Phi x_{k-1})^T Q^-1 (...)
+        A[j, j] += Qi
+        A[i, i] += Phi.T @ Qi @ Phi
+        A[i, j] -= Phi.T @ Qi
+        A[j, i] -= Qi @ Phi
+    for k in range(N):
+        if has[k]:
+            j = slice(2 * k, 2 * k + 2)
+            A[j, j] += H.T @ H / r
+            b[j] += H[0] * y[k] / r
+    cov = np.linalg.inv(A)
+    return np.linalg.solve(A, b).reshape(N, 2), np.array([np.diag(cov[2*k:2*k+2, 2*k:2*k+2]) for k in range(N)])
+
+
+@pytest.mark.parametrize("chunk", [7, 64, 1000])
+def test_rts_equals_batch_least_squares(chunk):
+    rng = np.random.default_rng(4)
+    N = 150
+    store, nominal, model = closed_loop_cv(N, 0.1, 0.2, 0.05, slice(60, 95), rng, chunk)
+    ep = rts(store)
+    smoothed = nominal + ep.delta        # truth-minus-estimate errors: truth = estimate + delta
+    x_ls, var_ls = batch(N, *model)
+    np.testing.assert_allclose(smoothed, x_ls, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ep.P_diag, var_ls, rtol=1e-8, atol=1e-14)
+    # and the smoother did something: the forward estimate in the gap is far from it
+    assert np.abs(nominal[60:95, 0] - x_ls[60:95, 0]).max() > 10 * np.abs(smoothed - x_ls).max() + 1e-3
