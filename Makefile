@@ -38,6 +38,11 @@ test: $(STAMP_TEST)
 bench: $(STAMP_TEST)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python benchmarks/run.py
 
+# real car drive (../shared/data/drive-0708): GNSS outages vs RTK fixes -> benchmarks/real_drive.json
+.PHONY: real-drive
+real-drive: $(STAMP_RUN)
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python benchmarks/real_drive.py
+
 lint: $(STAMP_TEST)
 	$(PIP) install --quiet ruff
 	$(BIN)/ruff check --select F insproc tests benchmarks

@@ -12,6 +12,10 @@ run_cli     the whole `insproc run` process on that CSV: read, integrate, write 
 simulate    a 1-hour 200 Hz car scenario with tactical-grade IMU errors and 1 Hz GNSS
 forward     the forward filter on that log, 15 and 21 states, GNSS position and velocity
 run_filter_cli  the whole `insproc run` process with the filter on that log as CSV files
+                (forward filter only, --no-smooth)
+smoother    4 h at 200 Hz, 10 Hz filter epochs, 21 states: forward pass into the disk store,
+            RTS backward pass and the smoothed IMU-rate trajectory made chunk by chunk (and
+            written to CSV, timed apart); peak RSS of the whole process
 """
 
 from __future__ import annotations
@@ -169,14 +173,94 @@ def case_run_filter_cli(repeat: int) -> dict:
     cmd = [sys.executable, "-m", "insproc.cli.main", "run", "--imu", str(imu_path), "--gnss", str(gnss_path),
            "--imu-grade", "tactical", "--lever-arm", ",".join(str(x) for x in scen.gnss.l_ba_b),
            "--init-pos", f"{np.degrees(tr.L_b[0])},{np.degrees(tr.lambda_b[0])},{tr.h_b[0]}",
-           "--init-att", ",".join(str(x) for x in e), "-o", str(out), "--overwrite", "--quiet"]
+           "--init-att", ",".join(str(x) for x in e), "-o", str(out), "--overwrite", "--quiet",
+           "--no-smooth"]
     subprocess.run(cmd, check=True, capture_output=True)
     best = min(_timed(lambda: subprocess.run(cmd, check=True, capture_output=True)) for _ in range(repeat))
     return {"seconds": best, "epochs": len(sim.imu), "epochs_per_s": len(sim.imu) / best}
 
 
+def _four_hour_log() -> Path:
+    """The 4-hour scenario (car-15min driven 16 times), simulated once in its own process."""
+    path = DATA / "sim_4h.npz"
+    if not path.exists():
+        DATA.mkdir(exist_ok=True)
+        code = (
+            "import sys, yaml, numpy as np\n"
+            "from insproc.cli.common import scenario_error_loader\n"
+            "from insproc.pipeline.scenario import resolve_scenario, run_scenario\n"
+            f"data = yaml.safe_load(open({str(HERE.parent / 'configs' / 'scenarios' / 'car-15min.yaml')!r}).read())\n"
+            "data['segments'] = data['segments'] * 16\n"
+            "data['gnss']['outages'] = []\n"
+            "data['imu']['rate'] = '200 Hz'\n"
+            "scen = resolve_scenario(data)\n"
+            "sim = run_scenario(scen, 1, load_errors=scenario_error_loader)\n"
+            "tr, g = sim.truth, sim.gnss\n"
+            "np.savez(sys.argv[1], t=sim.imu.time, gyro=sim.imu.gyro, accel=sim.imu.accel,\n"
+            "         kind=sim.imu.kind, gt=g.time, L=g.L_a, lam=g.lambda_a, h=g.h_a, sr=g.sigma_r_n,\n"
+            "         v=g.v_ea_n, sv=g.sigma_v_n, l_ba=np.array(scen.gnss.l_ba_b),\n"
+            "         init=np.r_[tr.time[0], tr.L_b[0], tr.lambda_b[0], tr.h_b[0], tr.v_eb_n[0],\n"
+            "                    tr.C_b_n[0].ravel()])\n")
+        subprocess.run([sys.executable, "-c", code, str(path)], check=True)
+    return path
+
+
+def case_smoother(repeat: int) -> dict:
+    """Forward pass into the disk store, RTS, smoothed trajectory: 4 h at 200 Hz, 21 states."""
+    import shutil
+
+    import numpy as np
+
+    from insproc.estimation.forward import FilterSettings, run_forward
+    from insproc.estimation.states import StateLayout
+    from insproc.io.csv import write_trajectory
+    from insproc.io.store import DiskStore
+    from insproc.nav.mechanization import NavState
+    from insproc.pipeline.run import smooth_run
+    from insproc.sensors.grades import load_grade
+    from insproc.timeseries import GnssData, ImuData
+
+    z = np.load(_four_hour_log())
+    imu = ImuData(time=z["t"], gyro=z["gyro"], accel=z["accel"], kind=str(z["kind"]))
+    gnss = GnssData(time=z["gt"], L_a=z["L"], lambda_a=z["lam"], h_a=z["h"], sigma_r_n=z["sr"],
+                    v_ea_n=z["v"], sigma_v_n=z["sv"])
+    i = z["init"]
+    init = NavState(i[0], i[1], i[2], i[3], i[4:7].copy(), i[7:16].reshape(3, 3).copy())
+    layout = StateLayout.from_options(accel_scale=True, gyro_scale=True)
+    s = FilterSettings(spec=load_grade("tactical"), layout=layout, l_ba_b=tuple(z["l_ba"]),
+                       interval=0.1)
+    folder = DATA / "store_4h"
+    warm = DiskStore(folder)
+    run_forward(imu.take(slice(0, 4000)), init, s, gnss=gnss, store=warm, keep_trajectory=False)
+    smooth_run(warm, imu.take(slice(0, 4000)), layout, coning_sculling=True, hold_height=False)
+    best = {}
+    for _ in range(max(1, min(repeat, 2))):
+        shutil.rmtree(folder, ignore_errors=True)
+        store = DiskStore(folder)
+        t0 = time.perf_counter()
+        run_forward(imu, init, s, gnss=gnss, store=store, keep_trajectory=False)
+        t1 = time.perf_counter()
+        _, traj, stats, _ = smooth_run(store, imu, layout, coning_sculling=True, hold_height=False)
+        n_out = sum(len(c) for c in traj.chunks())
+        t2 = time.perf_counter()
+        for key, value in (("forward_s", t1 - t0), ("smoother_s", t2 - t1),
+                           ("backward_s", stats["backward_s"])):
+            best[key] = min(best.get(key, np.inf), value)
+    t3 = time.perf_counter()
+    write_trajectory(traj, DATA / "smoothed_4h.csv")
+    best["write_csv_s"] = time.perf_counter() - t3
+    store_bytes = sum(p.stat().st_size for p in folder.iterdir())
+    shutil.rmtree(folder, ignore_errors=True)
+    (DATA / "smoothed_4h.csv").unlink()
+    return {**best, "epochs": len(imu), "filter_epochs": stats["epochs"], "states": layout.size,
+            "trajectory_samples": n_out, "store_mb": store_bytes / 2**20,
+            "forward_epochs_per_s": len(imu) / best["forward_s"],
+            "smoother_over_forward": best["smoother_s"] / best["forward_s"]}
+
+
 CASES = {"strapdown": case_strapdown, "csv_read": case_csv_read, "run_cli": case_run_cli,
-         "simulate": case_simulate, "forward": case_forward, "run_filter_cli": case_run_filter_cli}
+         "simulate": case_simulate, "forward": case_forward, "run_filter_cli": case_run_filter_cli,
+         "smoother": case_smoother}
 
 
 def run_case_in_child(name: str, repeat: int) -> dict:
@@ -223,6 +307,10 @@ def main() -> None:
               f"{f['peak_rss_mb']:8.0f} MB")
     c2 = results["run_filter_cli"]
     print(f"{'run+filter':<12} {c2['seconds']:9.3f} {c2['epochs_per_s']:16,.0f} ep/s {c2['peak_rss_mb']:8.0f} MB")
+    m = results["smoother"]
+    print(f"{'forward 4 h':<12} {m['forward_s']:9.3f} {m['forward_epochs_per_s']:16,.0f} ep/s {m['peak_rss_mb']:8.0f} MB")
+    print(f"{'smoother 4 h':<12} {m['smoother_s']:9.3f} {m['smoother_over_forward']:17.2f} x fwd "
+          f"(backward {m['backward_s']:.2f} s; store {m['store_mb']:.0f} MB; CSV write {m['write_csv_s']:.1f} s)")
     print(f"(1 h at 200 Hz = {int(RATE_HZ * DURATION_S):,} epochs; CSV read / strapdown time = "
           f"{c['seconds'] / s['seconds']:.2f}; written to {RESULTS.relative_to(HERE.parent)})")
 

@@ -43,6 +43,16 @@ mag:
   declination: 0.0
   # magnetic heading sigma [deg]
   sigma: 2.0
+  # hard-iron offset b of the magnetometer, body FRD [uT]; calibration m = (I + S)^-1 (m_meas - b); null: none
+  hard_iron: null
+  # soft-iron matrix S of the magnetometer, 3x3 or 9 numbers row by row [-] (m_meas = (I + S) m + b); null: none
+  soft_iron: null
+  # declination of the magnetic heading: wmm (World Magnetic Model at the position and time.date), config (mag.declination), auto (wmm when time.date is given, else config)
+  declination_source: auto
+  # alignment anomaly test: largest relative difference of the measured field magnitude from the model's [-] (0.05 = 5 %)
+  intensity_tolerance: 0.05
+  # alignment anomaly test: largest difference of the measured dip from the model's inclination [deg]
+  dip_tolerance: 3.0
 init:
   # initial latitude, longitude [deg] and height [m]; default: first GNSS fix
   position: null
@@ -61,6 +71,8 @@ time:
   start: null
   # process up to this time [s]
   end: null
+  # UTC date of the log (YYYY-MM-DD, or a decimal year such as 2025.5) for the World Magnetic Model; the IMU time (GPS seconds of week) carries no date
+  date: null
 nav:
   # strapdown equations: ned (precision, local frame) or eci (inertial frame)
   mechanization: ned
@@ -124,3 +136,6 @@ nhc:
 output:
   # trajectory output rate [Hz]; default: the IMU rate
   rate: null
+smoother:
+  # backward pass after the forward filter: rts (Rauch-Tung-Striebel; trajectory.csv is then the smoothed solution, forward.csv the forward one) or none
+  method: rts

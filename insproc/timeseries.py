@@ -342,8 +342,25 @@ class Trajectory(_Series):
         object.__setattr__(self, "extra", extra)
 
     def take(self, index: np.ndarray | slice) -> "Trajectory":
-        out = super().take(index)
-        return replace(out, extra={k: v[index] for k, v in self.extra.items()})
+        changes = {"time": self.time[index], "extra": {k: v[index] for k, v in self.extra.items()}}
+        for name in self._shapes:
+            value = getattr(self, name)
+            if value is not None:
+                changes[name] = value[index]
+        return replace(self, **changes)
+
+    @classmethod
+    def concatenate(cls, parts: list["Trajectory"]) -> "Trajectory":
+        """One trajectory from pieces in time order (same optional fields and extras)."""
+        if not parts:
+            raise ValueError("nothing to concatenate")
+        first = parts[0]
+        fields = {"time": np.concatenate([p.time for p in parts])}
+        for name in cls._shapes:
+            if getattr(first, name) is not None:
+                fields[name] = np.concatenate([getattr(p, name) for p in parts])
+        fields["extra"] = {k: np.concatenate([p.extra[k] for p in parts]) for k in first.extra}
+        return cls(source=first.source, **fields)
 
     def euler(self) -> np.ndarray:
         """Roll, pitch, yaw of b w.r.t. n [rad], shape (n, 3) (Groves eq. 33)."""

@@ -21,6 +21,7 @@ COMMANDS = {
     "config": "insproc.cli.commands.config:config_group",
     "simulate": "insproc.cli.commands.simulate:simulate_command",
     "predict": "insproc.cli.commands.predict:predict_command",
+    "smooth": "insproc.cli.commands.smooth:smooth_command",
 }
 
 

@@ -34,7 +34,7 @@ from insproc.estimation.correction import apply_correction, lever_arm_update, mo
 from insproc.estimation.history import NOMINAL, HistoryBuffer, MemoryStore
 from insproc.estimation.propagation import (advance_plain, core_noise, gnss_position_velocity,
                                              joseph_update, layout_offsets, mean_compensated,
-                                             propagate_core, record_nominal)
+                                             propagate_core, record_nominal, shift_window)
 from insproc.estimation.states import CROSS_COUPLING_INDEX, INS15, StateLayout
 from insproc.nav.increments import compute_increments
 from insproc.nav.mechanization import NavState, ned_kernel
@@ -145,14 +145,16 @@ class ForwardResult:
     """Forward-filter output.
 
     trajectory : Trajectory at every IMU epoch, with sigma_r_n, sigma_v_n, sigma_euler
-        (linearly interpolated between filter epochs) and bias columns in ``extra``.
-    epochs : dict of arrays at the filter epochs (time, biases, their sigmas, P diagonal).
+        (linearly interpolated between filter epochs) and bias columns in ``extra``; None
+        when run with ``keep_trajectory=False``.
+    epochs : dict of arrays at the filter epochs (time, biases, their sigmas, P diagonal,
+        NED position / velocity / Euler sigmas).
     innovations : dict of arrays, one row per measurement component (time, type, component,
         innovation, sigma, normalised, accepted).
     stats : counts and NIS statistics per measurement type.
     """
 
-    trajectory: Trajectory
+    trajectory: Trajectory | None
     epochs: dict
     innovations: dict
     stats: dict
@@ -279,6 +281,7 @@ def run_forward(
     stationary: np.ndarray | None = None,
     on_progress: Callable[[int, int], None] | None = None,
     store=None,
+    keep_trajectory: bool = True,
 ) -> ForwardResult:
     """Run the forward filter over an IMU record.
 
@@ -300,6 +303,10 @@ def run_forward(
     store : optional
         Where the per-epoch history for the RTS smoother goes (estimation.history.MemoryStore
         or io.store.DiskStore); None: not kept.
+    keep_trajectory : bool
+        Return the IMU-rate trajectory.  False (with a store, from which the smoother
+        re-creates it): the IMU-rate solution lives only in a short moving window, so memory
+        does not grow with the log, and ``ForwardResult.trajectory`` is None.
 
     Returns
     -------
@@ -333,9 +340,13 @@ def run_forward(
     events = np.unique(np.concatenate([np.asarray(x, dtype=int) for x in marks]))
     events = events[(events > 0) & (events < n)]
 
-    o_pos = np.empty((n, 3))
-    o_vel = np.empty((n, 3))
-    o_C = np.empty((n, 3, 3))
+    if not keep_trajectory and store is None:
+        raise ValueError("keep_trajectory=False needs a store")
+    W = n if keep_trajectory else min(n, max(4096, 4 * k_f + 4))
+    o_pos = np.empty((W, 3))
+    o_vel = np.empty((W, 3))
+    o_C = np.empty((W, 3, 3))
+    ob = 0
     pos = np.array([init.L_b, init.lambda_b, init.h_b], dtype=float)
     vel = np.array(init.v_eb_n, dtype=float)
     C = np.array(init.C_b_n, dtype=float)
@@ -433,12 +444,13 @@ def run_forward(
             if rec:
                 hb.room(k0 + 1)
                 k1 = min(k1, hb.base + hb.capacity - 1)
-            cur = int(advance_plain(events, k0, k1, cur, t, inc.dt, inc.alpha_ib_b, inc.upsilon_ib_b,
-                                    pos, vel, C, o_pos, o_vel, o_C, hold, b_a, b_g, M_a, M_g, P, Phi,
+            cur, ob = advance_plain(events, k0, k1, cur, t, inc.dt, inc.alpha_ib_b, inc.upsilon_ib_b,
+                                    pos, vel, C, o_pos, o_vel, o_C, ob, hold, b_a, b_g, M_a, M_g, P, Phi,
                                     noise.S_g, noise.S_a, noise.q_ba, noise.q_bg, noise.tau_a,
                                     noise.tau_g, e_time, e_idx, e_bias, e_Pdiag, e_Lh, e_P_att, e_C,
                                     *offsets, G_g, rec, hb.base, hb.time, hb.index, hb.nominal,
-                                    hb.dx, hb.updated, hb.Phi, hb.P_prior, hb.P_post))
+                                    hb.dx, hb.updated, hb.Phi, hb.P_prior, hb.P_post)
+            cur, ob = int(cur), int(ob)
             if rec:
                 history_tail(k0 + 1 - hb.base, k1 + 1 - hb.base)
                 hb.fill = k1 + 1 - hb.base
@@ -450,9 +462,10 @@ def run_forward(
         k0 += 1
         # 1. strapdown from cur to e
         sl = slice(cur, e)
+        ob = int(shift_window(o_pos, o_vel, o_C, ob, cur, e))
         ned_kernel(inc.dt[sl], inc.alpha_ib_b[sl], inc.upsilon_ib_b[sl], pos, vel, C,
-                   o_pos[cur + 1: e + 1], o_vel[cur + 1: e + 1], o_C[cur + 1: e + 1],
-                   settings.hold_height, cur, b_a, b_g, M_a, M_g, G_g)
+                   o_pos[cur + 1 - ob: e + 1 - ob], o_vel[cur + 1 - ob: e + 1 - ob],
+                   o_C[cur + 1 - ob: e + 1 - ob], settings.hold_height, cur, b_a, b_g, M_a, M_g, G_g)
         span = t[e] - t[cur]
         mean_compensated(inc.upsilon_ib_b, cur, e, span, b_a, M_a, f_b)
         mean_compensated(inc.alpha_ib_b, cur, e, span, b_g, M_g, w_b)
@@ -469,8 +482,8 @@ def run_forward(
             g_ptr += 1
             tg = gnss.time[j]
             u = (tg - t[e - 1]) / (t[e] - t[e - 1])
-            p_g = o_pos[e - 1] + u * (o_pos[e] - o_pos[e - 1])
-            v_g = o_vel[e - 1] + u * (o_vel[e] - o_vel[e - 1])
+            p_g = o_pos[e - 1 - ob] + u * (o_pos[e - ob] - o_pos[e - 1 - ob])
+            v_g = o_vel[e - 1 - ob] + u * (o_vel[e - ob] - o_vel[e - 1 - ob])
             scale = settings.gnss_sigma_scale
             if gnss.fix is not None and np.isfinite(gnss.fix[j]):
                 scale *= settings.fix_scale.get(int(gnss.fix[j]), 1.0)
@@ -571,7 +584,7 @@ def run_forward(
                 C_b_v = mounting_update(C_b_v, x, lay)
             if "slip" in lay:
                 slip_k -= float(x[lay.slices["slip"]][0])
-            o_pos[e], o_vel[e], o_C[e] = pos, vel, C
+            o_pos[e - ob], o_vel[e - ob], o_C[e - ob] = pos, vel, C
         record(k_e, e)
         if rec:
             history_row(k_e, e, x if updated else None, P_prior_e, Phi)
@@ -581,7 +594,7 @@ def run_forward(
 
     if rec:
         hb.flush()
-        store.meta.update({"layout": list(lay.labels), "interval_s": k_f * tau,
+        store.meta.update({"labels": list(lay.labels), "interval_s": k_f * tau,
                            "hold_height": hold, "coning_sculling": bool(settings.coning_sculling)})
 
     # sigmas at every IMU epoch: linear interpolation between filter epochs
@@ -598,16 +611,19 @@ def run_forward(
     e_sig_r = sd_pos * np.column_stack([R_N + e_Lh[k, 1], (R_E + e_Lh[k, 1]) * np.cos(e_Lh[k, 0]),
                                         np.ones(events.size + 1)])
     e_sig_v = np.sqrt(np.maximum(e_Pdiag[k][:, lay.slices["vel"]], 0.0))
-    biases = interp(e_bias)
-    extra = {f"accel_bias_{a}": biases[:, i] for i, a in enumerate("xyz")}
-    extra.update({f"gyro_bias_{a}": biases[:, 3 + i] for i, a in enumerate("xyz")})
-    traj = Trajectory(time=t, L_b=o_pos[:, 0], lambda_b=o_pos[:, 1], h_b=o_pos[:, 2],
-                      v_eb_n=o_vel, C_b_n=o_C, sigma_r_n=interp(e_sig_r), sigma_v_n=interp(e_sig_v),
-                      sigma_euler=interp(e_sig_att), extra=extra)
+    traj = None
+    if keep_trajectory:
+        biases = interp(e_bias)
+        extra = {f"accel_bias_{a}": biases[:, i] for i, a in enumerate("xyz")}
+        extra.update({f"gyro_bias_{a}": biases[:, 3 + i] for i, a in enumerate("xyz")})
+        traj = Trajectory(time=t, L_b=o_pos[:, 0], lambda_b=o_pos[:, 1], h_b=o_pos[:, 2],
+                          v_eb_n=o_vel, C_b_n=o_C, sigma_r_n=interp(e_sig_r),
+                          sigma_v_n=interp(e_sig_v), sigma_euler=interp(e_sig_att), extra=extra)
     sig = np.sqrt(np.maximum(e_Pdiag[k], 0.0))
     epochs = {"time": ti, "index": e_idx[k], "b_a": e_bias[k, :3], "b_g": e_bias[k, 3:],
               "sigma_b_a": sig[:, lay.slices["b_a"]], "sigma_b_g": sig[:, lay.slices["b_g"]],
-              "P_diag": e_Pdiag[k], "labels": lay.labels}
+              "P_diag": e_Pdiag[k], "labels": lay.labels,
+              "sigma_r_n": e_sig_r, "sigma_v_n": e_sig_v, "sigma_euler": e_sig_att}
     stats = {"filter_epochs": int(events.size), "interval_s": k_f * tau,
              "measurements": innov.stats(), "states": lay.size}
     if "l_ba_b" in lay:

@@ -23,7 +23,7 @@ from insproc.nav.mechanization import ned_kernel
 from insproc.sensors.spec import ImuErrorSpec
 
 __all__ = ["CoreNoise", "core_noise", "propagate_core", "propagate_general", "advance_plain",
-           "record_nominal",
+           "record_nominal", "shift_window",
            "joseph_update", "layout_offsets", "gnss_position_velocity", "mean_compensated"]
 
 _fill_core = numba.njit(cache=True)(system_model._fill_core)
@@ -183,7 +183,7 @@ def mean_compensated(inc, lo, hi, span, b, M, out):
 
 @numba.njit(cache=True)
 def advance_plain(events, k_start, k_stop, cur, t, dt, alpha, upsilon, pos, vel, C,
-                  o_pos, o_vel, o_C, hold, b_a, b_g, M_a, M_g, P, Phi,
+                  o_pos, o_vel, o_C, o_base, hold, b_a, b_g, M_a, M_g, P, Phi,
                   S_g, S_a, q_ba, q_bg, tau_a, tau_g,
                   e_time, e_idx, e_bias, e_Pdiag, e_Lh, e_P_att, e_C, o_sa, o_sg, o_ma, o_mg,
                   o_gg, G_g, rec, h_base, h_time, h_index, h_nominal, h_dx, h_updated, h_Phi,
@@ -191,8 +191,12 @@ def advance_plain(events, k_start, k_stop, cur, t, dt, alpha, upsilon, pos, vel,
     """Filter epochs without measurements, compiled: strapdown, propagation, record.
 
     Processes ``events[k_start:k_stop]`` (IMU sample indices) from sample ``cur``; the record
-    of event k goes to row k + 1 of the e_* arrays.  Returns the new ``cur``.  See
-    forward.run_forward for what each step does; o_* as in :func:`propagate_core`.
+    of event k goes to row k + 1 of the e_* arrays.  Returns the new ``cur`` and ``o_base``.
+    See forward.run_forward for what each step does; o_* as in :func:`propagate_core`.
+
+    The IMU-rate output arrays o_pos, o_vel, o_C hold samples ``o_base ..`` (row = sample -
+    o_base); when the next interval does not fit, the window moves to start at ``cur``
+    (:func:`shift_window`), so they can be much shorter than the record.
 
     With ``rec`` the smoother's history (estimation.history.HistoryBuffer arrays h_*) gets
     row ``k + 1 - h_base``: time, sample index, nominal (pos, vel, C, b_a, b_g, M_a, M_g,
@@ -202,9 +206,11 @@ def advance_plain(events, k_start, k_stop, cur, t, dt, alpha, upsilon, pos, vel,
     w_b = np.empty(3)
     for k in range(k_start, k_stop):
         e = events[k]
+        o_base = shift_window(o_pos, o_vel, o_C, o_base, cur, e)
+        ob = o_base
         ned_kernel(dt[cur:e], alpha[cur:e], upsilon[cur:e], pos, vel, C,
-                   o_pos[cur + 1:e + 1], o_vel[cur + 1:e + 1], o_C[cur + 1:e + 1],
-                   hold, cur, b_a, b_g, M_a, M_g, G_g)
+                   o_pos[cur + 1 - ob:e + 1 - ob], o_vel[cur + 1 - ob:e + 1 - ob],
+                   o_C[cur + 1 - ob:e + 1 - ob], hold, cur, b_a, b_g, M_a, M_g, G_g)
         span = t[e] - t[cur]
         mean_compensated(upsilon, cur, e, span, b_a, M_a, f_b)
         mean_compensated(alpha, cur, e, span, b_g, M_g, w_b)
@@ -238,6 +244,20 @@ def advance_plain(events, k_start, k_stop, cur, t, dt, alpha, upsilon, pos, vel,
                     h_Pprior[q, i, j] = P[i, j]
                     h_Ppost[q, i, j] = P[i, j]
         cur = e
+    return cur, o_base
+
+
+@numba.njit(cache=True)
+def shift_window(o_pos, o_vel, o_C, o_base, cur, e):
+    """Move the output window to start at sample ``cur`` when sample ``e`` does not fit."""
+    if e - o_base < o_pos.shape[0]:
+        return o_base
+    r = cur - o_base
+    for i in range(3):
+        o_pos[0, i] = o_pos[r, i]
+        o_vel[0, i] = o_vel[r, i]
+        for j in range(3):
+            o_C[0, i, j] = o_C[r, i, j]
     return cur
 
 

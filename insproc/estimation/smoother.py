@@ -46,7 +46,8 @@ from insproc.nav.mechanization import ned_kernel
 from insproc.timeseries import Trajectory
 
 __all__ = ["SmoothedEpochs", "rts_backward_chunk", "rts", "smoothed_nominal", "render",
-           "trajectory_between", "epoch_sigmas"]
+           "epochs_table", "constant_states",
+           "trajectory_between", "epoch_sigmas", "RenderedTrajectory"]
 
 
 @numba.njit(cache=True)
@@ -200,27 +201,39 @@ def smoothed_nominal(nominal: np.ndarray, delta: np.ndarray, layout: StateLayout
 
 @numba.njit(cache=True)
 def _correct(pos, vel, C, e):
-    """Remove the errors e = (att, vel, pos) from one solution, in place (eqs. 91-93)."""
+    """Remove the errors e = (att, vel, pos) from one solution, in place (eqs. 91-93).
+
+    ``C <- rotvec_to_dcm(-e_att) C`` by Rodrigues' formula, without temporaries.
+    """
     for i in range(3):
         vel[i] -= e[3 + i]
         pos[i] -= e[6 + i]
-    a = np.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
-    if a == 0.0:
+    x, y, z = e[0], e[1], e[2]
+    a2 = x * x + y * y + z * z
+    if a2 == 0.0:
         return
-    if a < 1e-4:
-        k1 = 1.0 - a * a / 6.0
-        k2 = 0.5 - a * a / 24.0
+    if a2 < 1e-8:
+        k1 = 1.0 - a2 / 6.0
+        k2 = 0.5 - a2 / 24.0
     else:
+        a = np.sqrt(a2)
         k1 = np.sin(a) / a
-        k2 = (1.0 - np.cos(a)) / (a * a)
-    S = np.zeros((3, 3))
-    S[0, 1], S[0, 2], S[1, 2] = -e[2], e[1], -e[0]      # [e_att x]
-    S[1, 0], S[2, 0], S[2, 1] = e[2], -e[1], e[0]
-    R = np.eye(3) - k1 * S + k2 * (S @ S)       # rotvec_to_dcm(-e_att)
-    Cn = R @ C
-    for i in range(3):
-        for j in range(3):
-            C[i, j] = Cn[i, j]
+        k2 = (1.0 - np.cos(a)) / a2
+    # R = I - k1 [e x] + k2 [e x]^2,  [e x]^2 = e e^T - a2 I
+    r00 = 1.0 + k2 * (x * x - a2)
+    r11 = 1.0 + k2 * (y * y - a2)
+    r22 = 1.0 + k2 * (z * z - a2)
+    r01 = k1 * z + k2 * x * y
+    r10 = -k1 * z + k2 * x * y
+    r02 = -k1 * y + k2 * x * z
+    r20 = k1 * y + k2 * x * z
+    r12 = k1 * x + k2 * y * z
+    r21 = -k1 * x + k2 * y * z
+    for j in range(3):
+        c0, c1, c2 = C[0, j], C[1, j], C[2, j]
+        C[0, j] = r00 * c0 + r01 * c1 + r02 * c2
+        C[1, j] = r10 * c0 + r11 * c1 + r12 * c2
+        C[2, j] = r20 * c0 + r21 * c1 + r22 * c2
 
 
 @numba.njit(cache=True)
@@ -292,13 +305,13 @@ def epoch_sigmas(P_diag: np.ndarray, P_att: np.ndarray, nominal: np.ndarray,
 
 
 def trajectory_between(r0: int, r1: int, imu_time: np.ndarray, inc, epochs: SmoothedEpochs,
-                       layout: StateLayout, *, hold_height: bool, smoothed: bool = True
-                       ) -> Trajectory:
+                       layout: StateLayout, *, hold_height: bool, smoothed: bool = True,
+                       sigmas: tuple | None = None) -> Trajectory:
     """The IMU-rate trajectory over epochs r0..r1 (samples index[r0]..index[r1]).
 
     With ``smoothed`` the RTS solution with smoothed sigmas and biases; otherwise the forward
-    solution re-run from the store (sigmas then from the smoothed covariance too, so use
-    the forward result for forward sigmas).
+    solution re-run from the store, with the per-epoch NED position, velocity and Euler
+    sigmas ``sigmas`` (the forward filter's; default: those of ``epochs.P_diag``).
     """
     idx = epochs.index
     core = slice(0, 9)
@@ -316,7 +329,10 @@ def trajectory_between(r0: int, r1: int, imu_time: np.ndarray, inc, epochs: Smoo
     ep = slice(r0, r1 + 1)
     nom = smoothed_nominal(epochs.nominal[ep], epochs.delta[ep] if smoothed
                            else np.zeros_like(epochs.delta[ep]), layout)
-    sig_r, sig_v, sig_e = epoch_sigmas(epochs.P_diag[ep], epochs.P_att[ep], nom, layout)
+    if sigmas is None:
+        sig_r, sig_v, sig_e = epoch_sigmas(epochs.P_diag[ep], epochs.P_att[ep], nom, layout)
+    else:
+        sig_r, sig_v, sig_e = (np.asarray(a)[ep] for a in sigmas)
     te = epochs.time[ep]
 
     def interp(a):
@@ -328,3 +344,75 @@ def trajectory_between(r0: int, r1: int, imu_time: np.ndarray, inc, epochs: Smoo
     return Trajectory(time=t, L_b=o_pos[:, 0], lambda_b=o_pos[:, 1], h_b=o_pos[:, 2],
                       v_eb_n=o_vel, C_b_n=o_C, sigma_r_n=interp(sig_r), sigma_v_n=interp(sig_v),
                       sigma_euler=interp(sig_e), extra=extra)
+
+
+class RenderedTrajectory:
+    """An IMU-rate trajectory made on demand from smoothed (or forward) epochs, in chunks.
+
+    Nothing per IMU epoch is held: :meth:`chunks` re-runs the strapdown a chunk of about
+    ``chunk_samples`` samples at a time, so a writer can stream a log of any length;
+    :meth:`thin` keeps every k-th sample (for plots).  ``every`` decimates the output
+    (every-th IMU sample, counted from the first).
+    """
+
+    def __init__(self, imu_time, inc, epochs: SmoothedEpochs, layout: StateLayout, *,
+                 hold_height: bool, smoothed: bool = True, sigmas: tuple | None = None,
+                 every: int = 1, chunk_samples: int = 2**17) -> None:
+        self.imu_time, self.inc, self.epochs, self.layout = imu_time, inc, epochs, layout
+        self.hold_height, self.smoothed, self.sigmas = hold_height, smoothed, sigmas
+        self.every, self.chunk_samples = int(every), int(chunk_samples)
+        self.time = imu_time[::self.every]
+
+    def __len__(self) -> int:
+        return int(self.time.size)
+
+    def chunks(self, every: int | None = None):
+        """Trajectory pieces in time order (each sample once), decimated by ``every``."""
+        step = self.every if every is None else int(every)
+        idx = self.epochs.index
+        N = idx.size
+        r0 = 0
+        first = True
+        while r0 < N - 1:
+            r1 = int(np.searchsorted(idx, idx[r0] + self.chunk_samples, side="right")) - 1
+            r1 = min(max(r1, r0 + 1), N - 1)
+            tr = trajectory_between(r0, r1, self.imu_time, self.inc, self.epochs, self.layout,
+                                    hold_height=self.hold_height, smoothed=self.smoothed,
+                                    sigmas=self.sigmas)
+            if step == 1:
+                yield tr if first else tr.take(slice(1, None))
+            else:
+                j = np.arange(idx[r0], idx[r1] + 1)
+                yield tr.take((j % step == 0) & (first | (j > idx[r0])))
+            first = False
+            r0 = r1
+
+    def thin(self, every: int) -> Trajectory:
+        """The whole trajectory at every ``every``-th IMU sample, in memory."""
+        parts = list(self.chunks(every))
+        return Trajectory.concatenate(parts)
+
+
+def epochs_table(ep: SmoothedEpochs, layout: StateLayout) -> dict:
+    """Smoothed states at the filter epochs, with the keys of ForwardResult.epochs."""
+    nom = smoothed_nominal(ep.nominal, ep.delta, layout)
+    sig = np.sqrt(np.maximum(ep.P_diag, 0.0))
+    return {"time": ep.time, "index": ep.index, "b_a": nom[:, NOMINAL["b_a"]],
+            "b_g": nom[:, NOMINAL["b_g"]], "sigma_b_a": sig[:, layout.slices["b_a"]],
+            "sigma_b_g": sig[:, layout.slices["b_g"]], "P_diag": ep.P_diag, "labels": layout.labels}
+
+
+def constant_states(ep: SmoothedEpochs, layout: StateLayout) -> dict:
+    """Smoothed estimates of the optional constant states (from the first epoch), for reports."""
+    from insproc.attitude import dcm_to_euler
+
+    nom = smoothed_nominal(ep.nominal[:1], ep.delta[:1], layout)[0]
+    out = {}
+    if "l_ba_b" in layout:
+        out["lever_arm_m"] = [float(v) for v in nom[NOMINAL["l_ba_b"]]]
+    if "mount" in layout:
+        out["mounting_deg"] = [float(v) for v in
+                               np.degrees(dcm_to_euler(nom[NOMINAL["C_b_v"]].reshape(3, 3)))]
+    if "slip" in layout:
+        out["sideslip_rad_per_m_s2"] = float(nom[NOMINAL["slip"]][0])
+    return out

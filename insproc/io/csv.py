@@ -1041,7 +1041,7 @@ def write_mag(mag: MagData, path: str | os.PathLike[str]) -> None:
     _write(path, {"time": mag.time, **_xyz("mag_", mag.m_b, unit="uT")})
 
 
-def write_trajectory(traj: Trajectory, path: str | os.PathLike[str]) -> None:
+def write_trajectory(traj, path: str | os.PathLike[str]) -> None:
     """Write a trajectory in the canonical layout.
 
     Roll, pitch, yaw [deg] come from ``C_b_n`` (Groves eq. 33) with yaw in [-180, 180);
@@ -1049,10 +1049,27 @@ def write_trajectory(traj: Trajectory, path: str | os.PathLike[str]) -> None:
 
     Parameters
     ----------
-    traj : Trajectory
+    traj : Trajectory, or an object with ``chunks()`` yielding Trajectory pieces in time order
+        (estimation.smoother.RenderedTrajectory): written piece by piece, so the whole
+        trajectory is never in memory.
     path : str or path-like
         Target file, written atomically; ``"-"`` for standard output.
     """
+    import polars as pl
+
+    pieces = traj.chunks() if hasattr(traj, "chunks") else [traj]
+    with atomic_write(path, "wb") as handle:
+        for k, piece in enumerate(pieces):
+            frame = pl.DataFrame({name: pl.Series(name, np.asarray(col, float))
+                                  for name, col in _trajectory_columns(piece).items()})
+            try:
+                frame.write_csv(handle, include_header=k == 0, line_terminator="\n")
+            except OSError as exc:
+                raise DataError(f"cannot write {_source_name(path)!r}: {exc.strerror or exc}",
+                                _source_name(path)) from None
+
+
+def _trajectory_columns(traj: Trajectory) -> dict[str, Any]:
     euler_deg = from_si(dcm_to_euler(traj.C_b_n), "deg")
     yaw = euler_deg[:, 2]
     yaw[yaw >= 180.0] -= 360.0
@@ -1072,4 +1089,7 @@ def write_trajectory(traj: Trajectory, path: str | os.PathLike[str]) -> None:
         if name in columns:
             raise ValueError(f"extra column {name!r} clashes with a trajectory column")
         columns[name] = values
-    _write(path, columns)
+    for name in columns:
+        if not name or any(c in name for c in ',"\r\n') or name != name.strip():
+            raise ValueError(f"column name {name!r} cannot be written to CSV")
+    return columns

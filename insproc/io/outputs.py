@@ -10,6 +10,7 @@ replaced unless ``overwrite`` is set.
 from __future__ import annotations
 
 import os
+import shutil
 import uuid
 from pathlib import Path
 
@@ -70,6 +71,14 @@ class OutputDir:
         self._staged[final] = tmp
         return tmp
 
+    def stage_dir(self, name: str) -> Path:
+        """A temporary folder path (not created) that becomes ``root/name`` on success."""
+        return self.stage(name)
+
+    def scratch(self, name: str) -> Path:
+        """A hidden path inside the folder for working files that are never an output."""
+        return self.root / f".{self.final_path(name).name}.{self._token}.scratch"
+
     def remove_stale(self, *names: str) -> None:
         """On commit, delete these outputs of an earlier run (they would not match this one)."""
         self._removals.extend(self.final_path(name) for name in names)
@@ -87,13 +96,18 @@ class OutputDir:
         for final, tmp in self._staged.items():
             if not tmp.exists():
                 raise InsprocError("internal: staged output was not written", source=str(final))
+            if tmp.is_dir() and final.is_dir():
+                shutil.rmtree(final)
             os.replace(tmp, final)
             done.append(final)
         self._staged.clear()
         for path in self._removals:
             if path not in done:
                 try:
-                    path.unlink()
+                    if path.is_dir():
+                        shutil.rmtree(path)
+                    else:
+                        path.unlink()
                 except FileNotFoundError:
                     pass
         self._removals.clear()
@@ -103,7 +117,10 @@ class OutputDir:
         """Remove every staged file (and the folder, if created here and left empty)."""
         for tmp in self._staged.values():
             try:
-                tmp.unlink()
+                if tmp.is_dir():
+                    shutil.rmtree(tmp)
+                else:
+                    tmp.unlink()
             except FileNotFoundError:
                 pass
         self._staged.clear()

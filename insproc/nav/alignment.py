@@ -13,6 +13,19 @@ The heading that gyrocompassing gives is only as good as the gyros: a gyro bias 
 noise averaged over the window, sqrt(S_g / T)) rotates the measured Earth-rate vector by
 about ``b_g / (omega_ie cos L)``.  :func:`predict_gyrocompass_sigma` computes that, so that a
 caller can refuse gyrocompassing (tactical and consumer gyros) and say why.
+
+Magnetic heading (eqs. 62-63) is the alternative for such IMUs.  The magnetometer output is
+first calibrated (:func:`apply_mag_calibration`, the inverse of the hard/soft-iron model
+``m_meas = (I + S) m + b_hi``), then levelled with the roll and pitch of eq. 58; the direction
+of its horizontal part is the magnetic heading ``psi_mb`` (eq. 62), and the true heading is
+``psi_nb = psi_mb + D`` with the declination D east positive (eq. 63).  Body FRD, NED, and
+``m_b = C_n_b m_n``, as in the simulator.  Its error budget
+(:func:`predict_mag_heading_sigma`) is the magnetometer noise across the horizontal field,
+the tilt error times ``tan(inclination)`` (a levelling error tips the large vertical field into
+the horizontal), and the declination error of the field model.  A local anomaly or an
+uncalibrated hard iron changes the measured field's magnitude and dip against the model's;
+:func:`check_mag_field` tests both.  It cannot see every error: an offset at right angles to
+the field and horizontal leaves both nearly unchanged while it turns the heading.
 """
 
 from __future__ import annotations
@@ -24,7 +37,9 @@ import numpy as np
 from insproc import earth
 
 __all__ = ["level", "gyrocompass", "predict_gyrocompass_sigma", "predict_level_sigma",
-           "heading_from_track", "CoarseAlignment", "coarse_align"]
+           "heading_from_track", "CoarseAlignment", "coarse_align",
+           "apply_mag_calibration", "levelled_field", "magnetic_heading", "field_intensity_and_dip",
+           "check_mag_field", "predict_mag_heading_sigma", "MagHeading", "mag_heading_align"]
 
 
 def level(f_ib_b_mean: np.ndarray) -> tuple[float, float]:
@@ -136,3 +151,295 @@ def coarse_align(time: np.ndarray, f_ib_b: np.ndarray, omega_ib_b: np.ndarray, L
             f"rate {np.degrees(earth.OMEGA_IE * np.cos(L_b)) * 3600:.3g} deg/h over {T:.0f} s) is "
             f"above the {np.degrees(max_heading_sigma):.3g} deg limit")
     return result
+
+
+# --- magnetic heading (Groves 2015 eqs. 62-63) ---------------------------------------------
+
+
+def apply_mag_calibration(m_b: np.ndarray, hard_iron: np.ndarray | None = None,
+                          soft_iron: np.ndarray | None = None) -> np.ndarray:
+    """Remove hard- and soft-iron errors from magnetometer output.
+
+    The inverse of the simulator's model ``m_meas = (I + S) m_true + b_hi``
+    (:func:`insproc.sensors.simulate.simulate_mag`):
+    ``m_true = (I + S)^-1 (m_meas - b_hi)`` (Groves book sec. 6.1.1).
+
+    Parameters
+    ----------
+    m_b : (3,) or (n, 3) array_like
+        Measured flux density, body frame [T].
+    hard_iron : (3,) array_like, optional
+        Hard-iron offset b_hi, body frame [T]; None = zero.
+    soft_iron : (3, 3) array_like, optional
+        Soft-iron (and scale-factor / cross-coupling) matrix S [-]; None = zero.
+
+    Returns
+    -------
+    ndarray, same shape as ``m_b``
+        Calibrated flux density [T].  The input is not modified.
+
+    Raises
+    ------
+    ValueError
+        Wrong shapes, or ``I + S`` singular.
+    """
+    m = np.asarray(m_b, dtype=float)
+    if m.shape[-1:] != (3,) or m.ndim not in (1, 2):
+        raise ValueError(f"m_b must have shape (3,) or (n, 3), got {m.shape}")
+    out = m.copy()
+    if hard_iron is not None:
+        b = np.asarray(hard_iron, dtype=float)
+        if b.shape != (3,):
+            raise ValueError(f"hard_iron must have shape (3,), got {b.shape}")
+        out = out - b
+    if soft_iron is not None:
+        S = np.asarray(soft_iron, dtype=float)
+        if S.shape != (3, 3):
+            raise ValueError(f"soft_iron must have shape (3, 3), got {S.shape}")
+        A = np.eye(3) + S
+        if not np.isfinite(np.linalg.cond(A)) or np.linalg.cond(A) > 1e12:
+            raise ValueError("I + soft_iron is singular")
+        out = np.linalg.solve(A, out.T).T
+    return out
+
+
+def levelled_field(m_b: np.ndarray, roll: float, pitch: float) -> np.ndarray:
+    """The body-frame field rotated into the level frame of the same heading.
+
+    ``m_l = C_y(pitch) C_x(roll) m_b``: its x and y are the horizontal components along the
+    body's forward and right directions projected on the horizontal plane (the terms of Groves
+    eq. 62), z the down component.  With ``m_b = C_n_b m_n`` and heading psi,
+    ``m_l = C_z(psi)^T m_n``.
+
+    Parameters
+    ----------
+    m_b : (3,) or (n, 3) array_like
+        Flux density, body frame (any unit).
+    roll, pitch : float
+        Attitude from levelling [rad].
+
+    Returns
+    -------
+    ndarray, same shape as ``m_b``
+    """
+    m = np.asarray(m_b, dtype=float)
+    sr, cr = np.sin(roll), np.cos(roll)
+    sp, cp = np.sin(pitch), np.cos(pitch)
+    x, y, z = m[..., 0], m[..., 1], m[..., 2]
+    yz = sr * y + cr * z
+    return np.stack([cp * x + sp * yz, cr * y - sr * z, -sp * x + cp * yz], axis=-1)
+
+
+def magnetic_heading(m_b_mean: np.ndarray, roll: float, pitch: float,
+                     declination: float = 0.0) -> float:
+    """True heading [rad] from a calibrated magnetometer at a known roll and pitch.
+
+    Groves (2015) eq. 62, the magnetic heading::
+
+        psi_mb = atan2(-m_y cos(roll) + m_z sin(roll),
+                       m_x cos(pitch) + m_y sin(roll) sin(pitch) + m_z cos(roll) sin(pitch))
+
+    and eq. 63, ``psi_nb = psi_mb + D`` with the declination D (east of true north positive).
+
+    Parameters
+    ----------
+    m_b_mean : (3,) array_like
+        Calibrated flux density, body FRD (any unit; e.g. the mean over a stationary window).
+    roll, pitch : float
+        Attitude [rad] (from levelling, eq. 58).
+    declination : float
+        Magnetic declination D [rad], east positive.
+
+    Returns
+    -------
+    float
+        Heading psi_nb in (-pi, pi] [rad].
+    """
+    m = np.asarray(m_b_mean, dtype=float)
+    if m.shape != (3,):
+        raise ValueError(f"m_b_mean must have shape (3,), got {m.shape}")
+    sr, cr = np.sin(roll), np.cos(roll)
+    sp, cp = np.sin(pitch), np.cos(pitch)
+    psi_mb = np.arctan2(-m[1] * cr + m[2] * sr,                                   # eq. 62
+                        m[0] * cp + m[1] * sr * sp + m[2] * cr * sp)
+    psi_nb = psi_mb + declination                                                  # eq. 63
+    return float(np.arctan2(np.sin(psi_nb), np.cos(psi_nb)))
+
+
+def field_intensity_and_dip(m_b_mean: np.ndarray, roll: float, pitch: float) -> tuple[float, float]:
+    """Magnitude (unit of ``m_b``) and dip [rad, down positive] of a measured field.
+
+    The dip is ``atan2(m_down, |m_horizontal|)`` of the levelled field
+    (:func:`levelled_field`), comparable with the model's inclination.
+    """
+    m_l = levelled_field(np.asarray(m_b_mean, dtype=float), roll, pitch)
+    return float(np.linalg.norm(m_l)), float(np.arctan2(m_l[2], np.hypot(m_l[0], m_l[1])))
+
+
+def check_mag_field(m_b: np.ndarray, roll: float, pitch: float, model_intensity: float,
+                    model_inclination: float, *, intensity_tolerance: float = 0.05,
+                    dip_tolerance: float = np.radians(3.0)) -> tuple[bool, list[str]]:
+    """Anomaly test: does the measured field look like the Earth's field of the model?
+
+    Compares the magnitude and the dip of the (calibrated) measured field with the model's
+    intensity and inclination.  A local anomaly (steel, motors, currents) or an uncalibrated
+    hard/soft iron changes them; the heading from such a field is wrong.
+
+    Parameters
+    ----------
+    m_b : (3,) or (n, 3) array_like
+        Calibrated flux density [T], body frame: a mean, or samples at rest (their mean is
+        tested).
+    roll, pitch : float
+        Attitude [rad].
+    model_intensity : float
+        Model total intensity [T] (e.g. the WMM's).
+    model_inclination : float
+        Model inclination [rad], down positive.
+    intensity_tolerance : float
+        Largest accepted ``| |m| / F - 1 |`` [-] (default 5 %: the WMM's intensity error is
+        about 0.3 %, crustal anomalies and calibration residuals a few %).
+    dip_tolerance : float
+        Largest accepted ``|dip - I|`` [rad] (default 3 deg: the WMM's inclination error is
+        about 0.2 deg, and a levelling error tilts the measured dip by up to itself, about
+        1.5 deg for a consumer IMU).
+
+    Notes
+    -----
+    With these limits an offset of 20 % of the field is detected for about 96 % of its
+    directions (85 % with 10 % and 5 deg); the blind directions are close to horizontal and at
+    right angles to the horizontal field, where the heading error is largest (up to 30 deg at
+    an inclination of 66 deg).  Passing the test is no proof of a clean field.
+
+    Returns
+    -------
+    ok : bool
+    notes : list of str
+        One line per test, naming the measured and the model value (uT and deg).
+    """
+    m = np.asarray(m_b, dtype=float)
+    if m.ndim == 2:
+        m = m.mean(axis=0)
+    F, dip = field_intensity_and_dip(m, roll, pitch)
+    ratio = F / model_intensity - 1.0
+    d_dip = dip - model_inclination
+    ok_f = bool(abs(ratio) <= intensity_tolerance)
+    ok_i = bool(abs(d_dip) <= dip_tolerance)
+    notes = [
+        f"field magnitude {F * 1e6:.2f} uT against the model's {model_intensity * 1e6:.2f} uT "
+        f"({ratio * 100:+.1f} %, limit {intensity_tolerance * 100:g} %)"
+        + ("" if ok_f else ": anomaly"),
+        f"dip {np.degrees(dip):.2f} deg against the model's {np.degrees(model_inclination):.2f} deg "
+        f"({np.degrees(d_dip):+.2f} deg, limit {np.degrees(dip_tolerance):g} deg)"
+        + ("" if ok_i else ": anomaly"),
+    ]
+    return ok_f and ok_i, notes
+
+
+def predict_mag_heading_sigma(mag_noise_sd: float, n_samples: int, horizontal_intensity: float,
+                              inclination: float, tilt_sigma: float, *,
+                              declination_sigma: float = np.radians(0.4),
+                              hard_iron_sd: float = 0.0) -> float:
+    """1-sigma error of the magnetic heading of eqs. 62-63 [rad].
+
+    Root sum of squares of
+
+    - the averaged magnetometer noise across the horizontal field,
+      ``(sigma_m / sqrt(n)) / H`` (white noise assumed);
+    - a residual hard-iron error (per axis) across it, ``sigma_b / H``;
+    - the levelling error, ``sigma_tilt tan|I|``: a tilt error delta turns the vertical
+      field ``F sin I`` into the horizontal by ``delta F sin I``, against ``H = F cos I``;
+    - the declination error of the field model (WMM: about 0.3-0.5 deg at mid latitudes).
+
+    Parameters
+    ----------
+    mag_noise_sd : float
+        Magnetometer noise per axis and sample [T].
+    n_samples : int
+        Samples averaged.
+    horizontal_intensity : float
+        H [T].
+    inclination : float
+        I [rad].
+    tilt_sigma : float
+        Roll/pitch 1-sigma [rad].
+    declination_sigma : float
+        Declination 1-sigma [rad].
+    hard_iron_sd : float
+        Residual hard-iron 1-sigma per axis after calibration [T].
+
+    Returns
+    -------
+    float
+        inf when there is no horizontal field.
+    """
+    if not horizontal_intensity > 0.0 or abs(inclination) >= np.pi / 2:
+        return float("inf")
+    noise = mag_noise_sd / np.sqrt(max(int(n_samples), 1)) / horizontal_intensity
+    hard = hard_iron_sd / horizontal_intensity
+    tilt = tilt_sigma * np.tan(abs(inclination))
+    return float(np.sqrt(noise**2 + hard**2 + tilt**2 + declination_sigma**2))
+
+
+@dataclass
+class MagHeading:
+    """Magnetic heading over a stationary window (radians, tesla).
+
+    ``ok`` is the result of the anomaly test; ``yaw`` is computed either way (for the record)
+    but should only be used when ``ok``.
+    """
+
+    yaw: float
+    sigma_yaw: float
+    ok: bool
+    intensity: float
+    inclination: float
+    noise_sd: float
+    n_samples: int
+    notes: list[str] = field(default_factory=list)
+
+
+def mag_heading_align(m_b: np.ndarray, roll: float, pitch: float, *, declination: float,
+                      model_intensity: float, model_inclination: float, tilt_sigma: float,
+                      declination_sigma: float = np.radians(0.4),
+                      hard_iron: np.ndarray | None = None, soft_iron: np.ndarray | None = None,
+                      intensity_tolerance: float = 0.05,
+                      dip_tolerance: float = np.radians(3.0)) -> MagHeading:
+    """Calibrate, test and level magnetometer samples at rest into a heading (eqs. 62-63).
+
+    Parameters
+    ----------
+    m_b : (n, 3) array_like
+        Measured flux density at rest, body frame [T] (n >= 1).
+    roll, pitch : float
+        Attitude from levelling [rad].
+    declination : float
+        Declination [rad], east positive.
+    model_intensity, model_inclination : float
+        Model field [T] and inclination [rad] for the anomaly test.
+    tilt_sigma : float
+        Levelling 1-sigma [rad], for the predicted heading sigma.
+    declination_sigma : float
+        Declination 1-sigma [rad].
+    hard_iron, soft_iron : optional
+        Calibration (see :func:`apply_mag_calibration`); None = not applied.
+    intensity_tolerance, dip_tolerance : float
+        Anomaly-test limits (see :func:`check_mag_field`).
+
+    Returns
+    -------
+    MagHeading
+    """
+    m = apply_mag_calibration(np.atleast_2d(np.asarray(m_b, dtype=float)), hard_iron, soft_iron)
+    m_mean = m.mean(axis=0)
+    n = m.shape[0]
+    noise = float(np.sqrt(np.mean(np.var(m, axis=0, ddof=1)))) if n > 1 else 0.0
+    ok, notes = check_mag_field(m_mean, roll, pitch, model_intensity, model_inclination,
+                                intensity_tolerance=intensity_tolerance, dip_tolerance=dip_tolerance)
+    F, dip = field_intensity_and_dip(m_mean, roll, pitch)
+    yaw = magnetic_heading(m_mean, roll, pitch, declination)
+    sigma = predict_mag_heading_sigma(noise, n, model_intensity * np.cos(model_inclination),
+                                      model_inclination, tilt_sigma,
+                                      declination_sigma=declination_sigma)
+    return MagHeading(yaw=yaw, sigma_yaw=sigma, ok=ok, intensity=F, inclination=dip,
+                      noise_sd=noise, n_samples=n, notes=notes)

@@ -93,6 +93,11 @@ OPTIONS: tuple[Option, ...] = (
     Option("mag.heading", False, "use magnetic heading updates in the filter", "bool"),
     Option("mag.declination", 0.0, "magnetic declination [deg], east positive", "quantity", unit="deg"),
     Option("mag.sigma", 2.0, "magnetic heading sigma [deg]", "quantity", unit="deg", minimum=0.0, exclusive_minimum=True),
+    Option("mag.hard_iron", None, "hard-iron offset b of the magnetometer, body FRD [uT]; calibration m = (I + S)^-1 (m_meas - b); null: none", "vector", unit="uT"),
+    Option("mag.soft_iron", None, "soft-iron matrix S of the magnetometer, 3x3 or 9 numbers row by row [-] (m_meas = (I + S) m + b); null: none", "matrix", unit="1"),
+    Option("mag.declination_source", "auto", "declination of the magnetic heading: wmm (World Magnetic Model at the position and time.date), config (mag.declination), auto (wmm when time.date is given, else config)", "choice", choices=("auto", "wmm", "config")),
+    Option("mag.intensity_tolerance", 0.05, "alignment anomaly test: largest relative difference of the measured field magnitude from the model's [-] (0.05 = 5 %)", "quantity", unit="1", minimum=0.0, exclusive_minimum=True),
+    Option("mag.dip_tolerance", 3.0, "alignment anomaly test: largest difference of the measured dip from the model's inclination [deg]", "quantity", unit="deg", minimum=0.0, exclusive_minimum=True),
     Option("init.position", None, "initial latitude, longitude [deg] and height [m]; default: first GNSS fix", "llh"),
     Option("init.velocity", None, "initial velocity north, east, down [m/s]; default: GNSS velocity or 0", "vector", unit="m/s"),
     Option("init.attitude", None, "initial roll, pitch, yaw [deg]", "vector", unit="deg"),
@@ -101,6 +106,7 @@ OPTIONS: tuple[Option, ...] = (
     Option("init.sigma_attitude", [1.0, 1.0, 5.0], "initial roll, pitch, yaw sigma [deg]", "vector", unit="deg"),
     Option("time.start", None, "process from this time on [s, the logs' time base]", "quantity", unit="s"),
     Option("time.end", None, "process up to this time [s]", "quantity", unit="s"),
+    Option("time.date", None, "UTC date of the log (YYYY-MM-DD, or a decimal year such as 2025.5) for the World Magnetic Model; the IMU time (GPS seconds of week) carries no date", "date"),
     Option("nav.mechanization", "ned", "strapdown equations: ned (precision, local frame) or eci (inertial frame)", "choice", choices=MECHANIZATIONS),
     Option("nav.vertical_channel", "free", "free: integrate height (unstable without aiding); hold: keep the initial height (external height aiding)", "choice", choices=("free", "hold")),
     Option("filter.enabled", None, "run the Kalman filter; default: when there is aiding (GNSS, ZUPT, NHC, magnetometer)", "bool"),
@@ -130,6 +136,7 @@ OPTIONS: tuple[Option, ...] = (
     Option("nhc.turn_sigma", None, "instead of skipping the lateral constraint in turns, raise its sigma by this much per m/s^2 of lateral acceleration [s]", "quantity", unit="s", minimum=0.0),
     Option("nhc.min_speed", 0.5, "no constraint below this speed [m/s]", "quantity", unit="m/s", minimum=0.0),
     Option("output.rate", None, "trajectory output rate [Hz]; default: the IMU rate", "quantity", unit="Hz", minimum=0.0, exclusive_minimum=True),
+    Option("smoother.method", "rts", "backward pass after the forward filter: rts (Rauch-Tung-Striebel; trajectory.csv is then the smoothed solution, forward.csv the forward one) or none", "choice", choices=("rts", "none")),
 )
 
 _BY_KEY = {o.key: o for o in OPTIONS}
@@ -307,6 +314,22 @@ def _convert(opt: Option, value: Any, base_dir: Path | None, parse_format=None) 
     if opt.kind == "vector":
         vec = parse_vector(value, expect=opt.unit, default_unit=opt.unit, key=key, length=3)
         return tuple(float(x) for x in vec)
+    if opt.kind == "matrix":
+        # a 3x3 matrix: three rows of three, or nine numbers row by row (-> tuple of rows)
+        if isinstance(value, (list, tuple)) and any(isinstance(r, (list, tuple)) for r in value):
+            if len(value) != 3 or not all(isinstance(r, (list, tuple)) and len(r) == 3 for r in value):
+                raise ConfigError("expected a 3x3 matrix (three rows of three) or nine numbers", source=key)
+            value = [x for r in value for x in r]
+        vec = parse_vector(value, expect=opt.unit, default_unit=opt.unit, key=key, length=9)
+        return tuple(tuple(float(x) for x in vec[3 * i:3 * i + 3]) for i in range(3))
+    if opt.kind == "date":
+        # a calendar date (YAML date, ISO string) or a decimal year -> decimal year
+        from insproc.geomagnetic import decimal_year
+
+        try:
+            return decimal_year(value)
+        except ValueError as exc:
+            raise ConfigError(str(exc), source=key, hint="write the date as YYYY-MM-DD") from None
     if opt.kind == "llh":
         vec = parse_vector(value, expect="1", default_unit="1", key=key, length=3)
         lat_deg, lon_deg, h = (float(x) for x in vec)

@@ -44,7 +44,9 @@ class RunResult:
     """What a run produced: trajectory plus ``info`` (what was done) and ``stats`` (numbers).
 
     With the filter, ``epochs`` holds the estimated states at the filter epochs and
-    ``innovations`` one row per measurement component (see estimation.forward).
+    ``innovations`` one row per measurement component (see estimation.forward).  With the
+    smoother, ``trajectory`` and ``epochs`` are the smoothed ones and ``forward`` is the
+    forward filter's trajectory.
     """
 
     trajectory: Trajectory
@@ -52,6 +54,7 @@ class RunResult:
     stats: dict = field(default_factory=dict)
     epochs: dict | None = None
     innovations: dict | None = None
+    forward: Trajectory | None = None
 
 
 def _antenna_to_body(L_a: float, lambda_a: float, h_a: float, C_b_n: np.ndarray,
@@ -134,6 +137,7 @@ def run(
     inputs: RunInputs,
     *,
     on_progress: Callable[[int, int], None] | None = None,
+    store=None,
 ) -> RunResult:
     """Process one log.
 
@@ -143,6 +147,9 @@ def run(
     inputs : RunInputs
     on_progress : callable(done, total), optional
         Progress of the strapdown integration, in IMU intervals.
+    store : optional
+        Where the forward filter's per-epoch history goes (a history store, see
+        estimation.history); default: in memory when the smoother runs, else none.
 
     Returns
     -------
@@ -161,7 +168,7 @@ def run(
     alignment = None
     if config.init.euler is None and inputs.gnss is not None and len(inputs.gnss) and \
             (config.imu_grade is not None or config["imu.errors"]):
-        config, imu, alignment = _align_from_log(config, imu, inputs.gnss)
+        config, imu, alignment = _align_from_log(config, imu, inputs.gnss, inputs.mag)
     init, init_record = initial_state(config, imu, inputs.gnss)
     if alignment is not None:
         init_record["attitude"] = "alignment (" + "; ".join(alignment["method"]) + ")"
@@ -184,7 +191,7 @@ def run(
             config["nhc.enabled"] or (config["mag.heading"] and inputs.mag is not None)
     if use_filter:
         return _run_filter(config, imu, init, init_record, gnss, inputs.mag, every, out_rate,
-                           timings, outage_record, on_progress)
+                           timings, outage_record, on_progress, store)
 
     t1 = _time.perf_counter()
     traj = strapdown(imu, init, mechanization=config.mechanization,
@@ -216,7 +223,7 @@ def run(
     return RunResult(trajectory=traj, info=info, stats=stats)
 
 
-def _align_from_log(config: RunConfig, imu: ImuData, gnss: GnssData):
+def _align_from_log(config: RunConfig, imu: ImuData, gnss: GnssData, mag: MagData | None = None):
     """Initial attitude from the log when none is configured (alignment: automatic).
 
     Levelling over the stationary start and gyrocompassing when the gyros allow it; else the
@@ -232,7 +239,7 @@ def _align_from_log(config: RunConfig, imu: ImuData, gnss: GnssData):
         L_b = config.init.L_b
     else:
         L_b = float(gnss.L_a[int(np.argmin(np.abs(gnss.time - imu.time[0])))])
-    rec = align(config, imu, gnss, imu_spec(config), L_b)
+    rec = align(config, imu, gnss, imu_spec(config), L_b, mag=mag)
     euler = tuple(float(np.radians(rec[k])) for k in ("roll_deg", "pitch_deg", "yaw_deg"))
     sig = list(config["init.sigma_attitude"])
     sig[2] = max(sig[2], float(np.radians(rec["sigma_yaw_deg"])))
@@ -312,8 +319,9 @@ def imu_spec(config: RunConfig):
 
 
 def _run_filter(config, imu, init, init_record, gnss, mag, every, out_rate, timings,
-                outage_record, on_progress) -> RunResult:
+                outage_record, on_progress, store=None) -> RunResult:
     from insproc.estimation.forward import run_forward
+    from insproc.estimation.history import MemoryStore
     from insproc.pipeline.align import stationary_samples
 
     if config.mechanization != "ned":
@@ -323,15 +331,34 @@ def _run_filter(config, imu, init, init_record, gnss, mag, every, out_rate, timi
     stationary = None
     if settings.zupt or settings.zaru or settings.zero_position:
         stationary = stationary_samples(config, imu)
+    smooth = config["smoother.method"] == "rts"
+    if smooth and store is None:
+        store = MemoryStore()
+    if store is not None:
+        store.meta.update({"layout": [list(b) for b in settings.layout.blocks],
+                           "window": [float(imu.time[0]), float(imu.time[-1])],
+                           "imu_samples": len(imu)})
     t1 = _time.perf_counter()
     res = run_forward(imu, init, settings, gnss=gnss, mag=mag, stationary=stationary,
-                      on_progress=on_progress)
+                      on_progress=on_progress, store=store, keep_trajectory=not smooth)
     timings["filter_s"] = _time.perf_counter() - t1
     traj = res.trajectory
-    if every > 1:
+    epochs = res.epochs
+    forward = None
+    smoother_stats = None
+    if smooth:
+        t2 = _time.perf_counter()
+        epochs, traj, smoother_stats, forward = smooth_run(
+            store, imu, settings.layout, coning_sculling=settings.coning_sculling,
+            hold_height=settings.hold_height, every=every, forward_epochs=res.epochs)
+        timings["smoother_s"] = _time.perf_counter() - t2
+    elif every > 1:
         traj = traj.take(slice(0, None, every))
+    mode = f"forward Kalman filter (closed-loop error state, {settings.layout.size} states)"
+    if smooth:
+        mode = "RTS-smoothed " + mode
     info = {
-        "mode": f"forward Kalman filter (closed-loop error state, {settings.layout.size} states)",
+        "mode": mode,
         "states": list(settings.layout.labels),
         "mechanization": "ned",
         "imu_grade": spec.name,
@@ -359,9 +386,67 @@ def _run_filter(config, imu, init, init_record, gnss, mag, every, out_rate, timi
         "duration_s": imu.duration,
         "epochs_per_s": (len(imu) - 1) / timings["filter_s"] if timings["filter_s"] > 0 else None,
         "filter": res.stats,
+        "smoother": smoother_stats,
         "final_bias": {"accel_m_s2": [float(v) for v in res.epochs["b_a"][-1]],
                        "gyro_rad_s": [float(v) for v in res.epochs["b_g"][-1]]},
         "timings": timings,
     }
-    return RunResult(trajectory=traj, info=info, stats=stats, epochs=res.epochs,
-                     innovations=res.innovations)
+    return RunResult(trajectory=traj, info=info, stats=stats, epochs=epochs,
+                     innovations=res.innovations, forward=forward)
+
+
+def smooth_run(store, imu: ImuData, layout, *, coning_sculling: bool, hold_height: bool,
+               every: int = 1, forward_epochs: dict | None = None):
+    """RTS backward pass over a filled store; the trajectories it gives are made on demand.
+
+    ``imu`` is the record the forward filter ran on (the same window).  Returns the smoothed
+    epochs (keys of ForwardResult.epochs), the smoothed trajectory and stats, and, with
+    ``forward_epochs`` (the forward filter's epochs, for its sigmas), the forward trajectory
+    re-created from the store.  Both trajectories are estimation.smoother.RenderedTrajectory:
+    written chunk by chunk, so memory does not grow with the log.
+    """
+    from insproc.estimation import smoother
+    from insproc.nav.increments import compute_increments
+
+    t0 = _time.perf_counter()
+    ep = smoother.rts(store)
+    t1 = _time.perf_counter()
+    if ep.index[-1] != len(imu) - 1:
+        raise DataError(f"the store's epochs end at IMU sample {ep.index[-1]}, the IMU record "
+                        f"has {len(imu)} samples", source=imu.source)
+    inc = compute_increments(imu, coning_sculling=coning_sculling)
+    traj = smoother.RenderedTrajectory(imu.time, inc, ep, layout, hold_height=hold_height,
+                                       every=every)
+    forward = None
+    if forward_epochs is not None:
+        sig = tuple(forward_epochs[k] for k in ("sigma_r_n", "sigma_v_n", "sigma_euler"))
+        forward = smoother.RenderedTrajectory(imu.time, inc, ep, layout, hold_height=hold_height,
+                                              smoothed=False, sigmas=sig, every=every)
+    epochs = smoother.epochs_table(ep, layout)
+    stats = {"method": "rts", "epochs": int(ep.index.size), "backward_s": t1 - t0,
+             **smoother.constant_states(ep, layout)}
+    return epochs, traj, stats, forward
+
+
+def smooth_stored(store, imu: ImuData) -> tuple[dict, Trajectory, dict]:
+    """Smooth a stored forward run (insproc smooth): the layout and strapdown options come
+    from the store's description, the IMU record is cut to the window the run used."""
+    from insproc.estimation.states import StateLayout
+
+    meta = store.meta
+    try:
+        layout = StateLayout(tuple((str(n), int(m)) for n, m in meta["layout"]))
+        t0, t1 = (float(v) for v in meta["window"])
+        coning, hold = bool(meta["coning_sculling"]), bool(meta["hold_height"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DataError(f"store description incomplete or invalid ({exc})", source="store.json") from None
+    if layout.size != store.n_states:
+        raise DataError(f"store layout has {layout.size} states, its arrays {store.n_states}",
+                        source="store.json")
+    imu = imu.between(t0, t1)
+    if len(imu) != meta.get("imu_samples"):
+        raise DataError(f"the IMU log has {len(imu)} samples in the run's window, the run had "
+                        f"{meta.get('imu_samples')}", source=imu.source)
+    epochs, traj, stats, _ = smooth_run(store, imu, layout, coning_sculling=coning,
+                                        hold_height=hold)
+    return epochs, traj, stats

@@ -26,16 +26,17 @@ def imu_time(t_ms: float) -> float:
     return 242999.736608 + 1.000291666797 * t_ms / 1000.0
 
 
-def main() -> None:
-    lines = (SOURCE / "imu_1934.csv").read_text().splitlines()[:IMU_LINES]
-    (HERE / "imu_1934_head.csv").write_text("\n".join(lines) + "\n")
-    t_lo = imu_time(float(lines[1].split(",")[6])) - 1.0
-    t_hi = imu_time(float(lines[-1].split(",")[6])) + 1.0
+GNSS_HEADER = ("time,lat,lon,height,sigma_n,sigma_e,sigma_d,vel_n,vel_e,vel_d,"
+               "sigma_vn,sigma_ve,sigma_vd,num_sats,fix")
 
-    header = ("time,lat,lon,height,sigma_n,sigma_e,sigma_d,vel_n,vel_e,vel_d,"
-              "sigma_vn,sigma_ve,sigma_vd,num_sats,fix")
-    out = [header]
-    for line in (SOURCE / "gnss_1934_sf.pos").read_text().splitlines():
+
+def convert_pos(lines: list[str], t_lo: float, t_hi: float) -> list[str]:
+    """RTKLIB .pos lines -> canonical GNSS CSV lines (header first) of the epochs in [t_lo, t_hi].
+
+    Times are GPS seconds of week (week 2374); Q 1 -> fix 4, Q 2 -> fix 5, other -> 1.
+    """
+    out = [GNSS_HEADER]
+    for line in lines:
         if line.startswith("%") or not line.strip():
             continue
         p = line.split()
@@ -48,6 +49,15 @@ def main() -> None:
         fix = {"1.0000000": "4", "2.0000000": "5"}.get(q, "1")
         out.append(",".join([repr(sow), lat, lon, h, sdn, sde, sdu, vn, ve,
                              repr(-float(vu) + 0.0), sdvn, sdve, sdvu, str(int(float(ns))), fix]))
+    return out
+
+
+def main() -> None:
+    lines = (SOURCE / "imu_1934.csv").read_text().splitlines()[:IMU_LINES]
+    (HERE / "imu_1934_head.csv").write_text("\n".join(lines) + "\n")
+    t_lo = imu_time(float(lines[1].split(",")[6])) - 1.0
+    t_hi = imu_time(float(lines[-1].split(",")[6])) + 1.0
+    out = convert_pos((SOURCE / "gnss_1934_sf.pos").read_text().splitlines(), t_lo, t_hi)
     (HERE / "gnss.csv").write_text("\n".join(out) + "\n")
 
 

@@ -115,8 +115,9 @@ def test_simulate_then_run_with_the_filter(cli_runner, tmp_path):
         "--init-pos", f"{float(np.degrees(truth.L_b[0]))!r},{float(np.degrees(truth.lambda_b[0]))!r},{float(truth.h_b[0])!r}",
         "--init-att", ",".join(repr(float(x)) for x in e), "--gnss-outage", "10,12"])
     assert result.exit_code == 0, result.output
-    assert sorted(p.name for p in out.iterdir()) == ["innovations.csv", "run.json", "sigma.png",
-                                                      "states.csv", "track.png", "trajectory.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["forward.csv", "innovations.csv", "run.json",
+                                                      "sigma.png", "states.csv", "track.png",
+                                                      "trajectory.csv"]
     for png in ("track.png", "sigma.png"):
         data = (out / png).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20000  # drawn, not blank

@@ -14,6 +14,7 @@ LAYERS = {
     "insproc.errors": 0,
     "insproc": 0,
     "insproc.units": 1, "insproc.earth": 1, "insproc.attitude": 1, "insproc.kalman": 1,
+    "insproc.geomagnetic": 1,
     "insproc.stats": 1,
     "insproc.timeseries": 2, "insproc.sensors": 2,
     "insproc.nav": 3,
@@ -23,7 +24,7 @@ LAYERS = {
     "insproc.io": 7,
     "insproc.cli": 8,
 }
-ONLY_IN = {"click": ("insproc.cli",), "polars": ("insproc.io",),
+ONLY_IN = {"click": ("insproc.cli",), "polars": ("insproc.io",), "pygeomag": ("insproc.geomagnetic",),
            # earth marks its scalar functions register_jitable (callable from kernels)
            "numba": ("insproc.nav", "insproc.estimation", "insproc.sensors", "insproc.earth")}
 

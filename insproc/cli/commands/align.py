@@ -18,12 +18,12 @@ from insproc.cli.options import collect_overrides, input_options
 @click.option("--json", "as_json", is_flag=True, help="Print the alignment as JSON on stdout.")
 def align_command(config: str | None, output_dir: str, overwrite: bool, as_json: bool,
                   **params) -> None:
-    """Align the INS from the log: levelling, gyrocompassing or the GNSS track heading."""
+    """Align the INS from the log: levelling, gyrocompassing, magnetic heading or the GNSS track heading."""
     import numpy as np
 
     from insproc.cli.common import load_run_config, require_imu
     from insproc.errors import ConfigError
-    from insproc.io.csv import read_gnss, read_imu
+    from insproc.io.csv import read_gnss, read_imu, read_mag
     from insproc.io.outputs import OutputDir
     from insproc.pipeline.align import align
     from insproc.pipeline.run import imu_spec
@@ -42,7 +42,8 @@ def align_command(config: str | None, output_dir: str, overwrite: bool, as_json:
     else:
         raise ConfigError("the latitude is needed for gyrocompassing", source="init.position",
                           hint="give init.position or a GNSS log")
-    record = align(cfg, imu, gnss, imu_spec(cfg), L_b)
+    mag = read_mag(cfg.mag.file, cfg.mag.format) if cfg.mag.file is not None else None
+    record = align(cfg, imu, gnss, imu_spec(cfg), L_b, mag=mag)
     with out:
         with open(out.stage("alignment.json"), "w", encoding="utf-8") as fh:
             json.dump(record, fh, indent=2)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import time
+from pathlib import Path
 
 import click
 
@@ -19,6 +20,12 @@ from insproc.cli.options import collect_overrides, input_options, progress_bar, 
               help="Strapdown equations (overrides nav.mechanization).")
 @click.option("--gnss-outage", "gnss_outages", multiple=True, metavar="START,END",
               help="Remove GNSS inside this window [s] (repeatable; for evaluation).")
+@click.option("--smooth/--no-smooth", default=None,
+              help="RTS smoother after the forward filter (overrides smoother.method; default on): "
+                   "trajectory.csv is the smoothed solution, forward.csv the forward one.")
+@click.option("--keep-store", is_flag=True,
+              help="Keep the forward filter's per-epoch history in OUTPUT_DIR/store "
+                   "(for `insproc smooth OUTPUT_DIR` later).")
 @click.option("--plots/--no-plots", default=True, show_default=True,
               help="Write track.png and sigma.png (with the filter).")
 @click.option("--overwrite", is_flag=True, help="Replace existing outputs.")
@@ -26,16 +33,18 @@ from insproc.cli.options import collect_overrides, input_options, progress_bar, 
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
 @click.pass_context
 def run_command(ctx: click.Context, config: str | None, output_dir: str, mechanization: str | None,
-                gnss_outages: tuple[str, ...], plots: bool, overwrite: bool, quiet: bool,
-                as_json: bool, **params) -> None:
-    """Process a log: INS from the initial state, written to OUTPUT_DIR/trajectory.csv.
+                gnss_outages: tuple[str, ...], smooth: bool | None, keep_store: bool, plots: bool,
+                overwrite: bool, quiet: bool, as_json: bool, **params) -> None:
+    """Process a log: align, filter, smooth; the trajectory goes to OUTPUT_DIR/trajectory.csv.
 
     CONFIG is a YAML run config (see `insproc config show`); every input can also be given,
     or overridden, on the command line.
     """
     from insproc.cli.common import load_run_config, require_imu, run_record, sha256_of
+    from insproc.errors import ConfigError
     from insproc.io.csv import read_gnss, read_imu, read_mag, write_table, write_trajectory
     from insproc.io.outputs import OutputDir
+    from insproc.io.store import DiskStore
     from insproc.pipeline.run import RunInputs, run
 
     overrides, origin = collect_overrides(params)
@@ -47,18 +56,19 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
         for text in gnss_outages:
             parts = [p.strip() for p in text.split(",")]
             if len(parts) != 2:
-                from insproc.errors import ConfigError
-
                 raise ConfigError(f"{text!r} is not START,END", source="--gnss-outage")
             windows.append(parts)
         overrides["gnss.outages"] = windows
         origin["gnss.outages"] = "--gnss-outage"
+    if smooth is not None:
+        overrides["smoother.method"] = "rts" if smooth else "none"
+        origin["smoother.method"] = "--smooth" if smooth else "--no-smooth"
     cfg = load_run_config(config, overrides, origin)
     require_imu(cfg)
 
     out = OutputDir(output_dir, overwrite=overwrite)
     out.check_free("trajectory.csv", "run.json", "states.csv", "innovations.csv", "track.png",
-                   "sigma.png")
+                   "sigma.png", "forward.csv", "store")
 
     t0 = time.perf_counter()
     imu = read_imu(cfg.imu.file, cfg.imu.format)
@@ -66,17 +76,37 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     mag = read_mag(cfg.mag.file, cfg.mag.format) if cfg.mag.file is not None else None
     t_read = time.perf_counter() - t0
 
-    with progress_bar(progress_enabled(ctx, quiet), "strapdown") as on_progress:
-        result = run(cfg, RunInputs(imu=imu, gnss=gnss, mag=mag), on_progress=on_progress)
-
     inputs = {}
     for name, section, data in (("imu", cfg.imu, imu), ("gnss", cfg.gnss, gnss), ("mag", cfg.mag, mag)):
         if section.file is not None:
             inputs[name] = {"file": str(section.file), "sha256": sha256_of(section.file),
                             "samples": len(data)}
-    t1 = time.perf_counter()
     with out:
+        store_dir = out.stage_dir("store") if keep_store else out.scratch("store")
+        store = DiskStore(store_dir, spill_bytes=0 if keep_store else 256 * 2**20)
+        if "imu" in inputs:
+            store.meta["imu"] = {**inputs["imu"], "file": str(Path(cfg.imu.file).resolve()),
+                                 "format": (cfg.raw.get("imu") or {}).get("format")}
+        try:
+            with progress_bar(progress_enabled(ctx, quiet), "filter") as on_progress:
+                result = run(cfg, RunInputs(imu=imu, gnss=gnss, mag=mag), on_progress=on_progress,
+                             store=store)
+            if keep_store:
+                if store.n_epochs == 0:
+                    raise ConfigError("--keep-store needs the filter (there is no aiding)",
+                                      source="--keep-store")
+                store.save()
+        finally:
+            if not keep_store:
+                store.discard()
+        t1 = time.perf_counter()
         write_trajectory(result.trajectory, out.stage("trajectory.csv"))
+        if result.forward is not None:
+            write_trajectory(result.forward, out.stage("forward.csv"))
+        else:
+            out.remove_stale("forward.csv")
+        if not keep_store:
+            out.remove_stale("store")
         if result.epochs is not None:
             write_table(out.stage("states.csv"), _states_table(result.epochs))
             write_table(out.stage("innovations.csv"), result.innovations)
@@ -124,7 +154,10 @@ def _write_plots(out, result, gnss, outages) -> None:
 
     from insproc.report.plots import sigma_figure, track_figure
 
-    for name, build, size in (("track.png", lambda f: track_figure(f, result.trajectory, gnss, outages), (7, 7)),
-                              ("sigma.png", lambda f: sigma_figure(f, result.trajectory), (9, 6))):
+    traj = result.trajectory
+    if hasattr(traj, "thin"):   # made on demand (smoothed): about 20,000 points are plenty
+        traj = traj.thin(max(1, len(traj) // 20000) * traj.every)
+    for name, build, size in (("track.png", lambda f: track_figure(f, traj, gnss, outages), (7, 7)),
+                              ("sigma.png", lambda f: sigma_figure(f, traj), (9, 6))):
         fig = build(Figure(figsize=size, dpi=100))
         fig.savefig(out.stage(name), format="png")

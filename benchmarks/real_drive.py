@@ -1,0 +1,359 @@
+"""insproc on the real car drive drive-0708: GNSS-outage evaluation against the RTK fixes.
+
+The data (../shared/data/drive-0708 from the repository root, see its README.md): a consumer
+MEMS IMU at 100 Hz in its raw logger format and an RTKLIB solution at 4 Hz (RTK fixes), a
+549 s drive that starts at rest for about 40 s.  There is no independent reference, so the
+evaluation removes GNSS in windows (``insproc run --gnss-outage START,END``) and compares the
+solution inside every window with the RTK fixes (fix == 4) that were removed there.
+
+Steps
+-----
+1. The whole RTKLIB file gnss_1934_sf.pos -> the canonical GNSS CSV of the data contract
+   (``convert_pos`` of sample_data/drive-0708/make_excerpt.py, the same conversion as the
+   shipped sample), written to the work folder (default benchmarks/data/real_drive/, ignored
+   by git).
+2. Two run configs for the full log, built from configs/examples/drive-0708-sample.yaml (same
+   IMU column map plus ``skip_last_rows: 1`` for the incomplete last line, platform car, same
+   ZUPT thresholds, GNSS sigma_scale and lever arm): ``hand`` keeps the sample's hand-set
+   ``init.attitude``; ``auto`` drops it (the product's automatic alignment).
+3. ``insproc run CONFIG -o OUT --overwrite --quiet --json --gnss-outage A,B ...`` for each
+   variant and each outage schedule: ``60s/300s`` (60 s every 300 s) and ``30s/90s`` (30 s
+   every 90 s), both starting 100 s after the first IMU epoch (the car moves by then) and
+   keeping only windows that end at least 10 s before the log does.  ``--no-plots`` is added
+   (the PNGs are not used; ``--plots`` leaves them on).
+4. In every window: horizontal error of forward.csv (forward filter) and trajectory.csv (RTS
+   smoothed) at the antenna, r_a = r_b + C_b_n l_ba_b with l_ba_b = (0, -0.05, 0) m body FRD,
+   the trajectory (100 Hz) interpolated linearly to the GNSS epochs.
+5. A table on stdout and benchmarks/real_drive.json (figures and the exact commands).
+
+Run from anywhere: ``.venv/bin/python benchmarks/real_drive.py`` (or ``make real-drive``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import math
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+HERE = Path(__file__).resolve().parent           # benchmarks/
+REPO = HERE.parent                                 # the repository root
+SOURCE = REPO.parent / "shared" / "data" / "drive-0708"   # ../shared/data/drive-0708
+SAMPLE_CONFIG = REPO / "configs" / "examples" / "drive-0708-sample.yaml"
+EXCERPT_SCRIPT = REPO / "sample_data" / "drive-0708" / "make_excerpt.py"
+DEFAULT_WORK = HERE / "data" / "real_drive"
+RESULTS = HERE / "real_drive.json"
+INSPROC = REPO / ".venv" / "bin" / "insproc"      # the venv's console script
+
+LEVER_ARM_B = np.array([0.0, -0.05, 0.0])          # antenna from the IMU, body FRD [m] (README)
+FIX_RTK = 4
+#: outage schedules: name -> (length, period) [s]
+SCHEDULES = {"60s/300s": (60.0, 300.0), "30s/90s": (30.0, 90.0)}
+FIRST_OUTAGE_AFTER = 100.0   # s after the first IMU epoch (the car is at rest for the first ~40 s)
+END_MARGIN = 10.0            # s of GNSS kept after the last window
+MOVING_SPEED = 1.0           # m/s: a GNSS epoch counts as "moving" above this horizontal speed
+
+
+# ------------------------------------------------------------------------------ preparation
+
+
+def _load_excerpt_module():
+    spec = importlib.util.spec_from_file_location("drive0708_make_excerpt", EXCERPT_SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _rel(path: Path, start: Path) -> str:
+    """``path`` relative to ``start`` when both lie in the folder holding the repository and
+    ../shared (portable configs and commands), else absolute."""
+    root = REPO.parent
+    path, start = Path(os.path.abspath(path)), Path(os.path.abspath(start))
+    if path.is_relative_to(root) and start.is_relative_to(root):
+        return os.path.relpath(path, start)
+    return str(path)
+
+
+def convert_gnss(work: Path) -> Path:
+    """gnss_1934_sf.pos (whole file) -> work/gnss_1934_sf.csv in the canonical layout."""
+    excerpt = _load_excerpt_module()
+    lines = (SOURCE / "gnss_1934_sf.pos").read_text().splitlines()
+    out = excerpt.convert_pos(lines, -math.inf, math.inf)
+    path = work / "gnss_1934_sf.csv"
+    path.write_text("\n".join(out) + "\n")
+    return path
+
+
+def write_configs(work: Path, gnss_csv: Path) -> dict[str, Path]:
+    """The two run configs for the full log (see the module docstring)."""
+    sample = yaml.safe_load(SAMPLE_CONFIG.read_text())
+    imu_format = dict(sample["imu"]["format"])
+    imu_format["skip_last_rows"] = 1        # the last line is an incomplete recording (README)
+    base = {
+        "imu": {"file": _rel(SOURCE / "imu_1934.csv", work), "format": imu_format,
+                "grade": sample["imu"]["grade"]},
+        "gnss": {"file": _rel(gnss_csv, work), "lever_arm": sample["gnss"]["lever_arm"],
+                 "sigma_scale": sample["gnss"]["sigma_scale"],
+                 "velocity_sigma": sample["gnss"]["velocity_sigma"]},
+        "platform": "car",
+        "zupt": dict(sample["zupt"]),
+        "nav": dict(sample["nav"]),
+    }
+    assert np.allclose(base["gnss"]["lever_arm"], LEVER_ARM_B)
+    configs = {}
+    for variant in ("hand", "auto"):
+        cfg = json.loads(json.dumps(base))
+        init = dict(sample["init"])
+        if variant == "auto":
+            init.pop("attitude")
+        cfg["init"] = init
+        path = work / f"drive-0708-full-{variant}.yaml"
+        head = (f"# drive-0708, whole log; written by benchmarks/real_drive.py from "
+                f"{_rel(SAMPLE_CONFIG, REPO)}\n# variant {variant}: "
+                + ("hand-set init.attitude of the sample config\n" if variant == "hand"
+                   else "no init.attitude (automatic alignment)\n"))
+        path.write_text(head + yaml.safe_dump(cfg, sort_keys=False, default_flow_style=None))
+        configs[variant] = path
+    return configs
+
+
+# ------------------------------------------------------------------------------ data
+
+
+def read_csv(path: Path) -> dict[str, np.ndarray]:
+    """A canonical CSV (header row, numbers) as column name -> float array."""
+    with open(path, encoding="utf-8") as fh:
+        names = fh.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return {n: data[:, i] for i, n in enumerate(names)}
+
+
+def imu_span() -> tuple[float, float]:
+    """First and last IMU epoch [GPS s of week] the run reads (first and last line skipped)."""
+    sample = yaml.safe_load(SAMPLE_CONFIG.read_text())
+    t = sample["imu"]["format"]["time"]
+    scale = float(t["scale"])
+    offset = float(str(t["offset"]).split()[0])
+    lines = (SOURCE / "imu_1934.csv").read_text().splitlines()
+    t_ms = [float(lines[1].split(",")[6]), float(lines[-2].split(",")[6])]
+    return offset + scale * t_ms[0] / 1000.0, offset + scale * t_ms[1] / 1000.0
+
+
+def schedule_windows(t0: float, t_end: float, length: float, period: float) -> list[tuple[float, float]]:
+    start = round(t0) + FIRST_OUTAGE_AFTER
+    out = []
+    while start + length <= t_end - END_MARGIN:
+        out.append((start, start + length))
+        start += period
+    return out
+
+
+# ------------------------------------------------------------------------------ evaluation
+
+
+def antenna_llh(traj: dict[str, np.ndarray], t: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Trajectory (IMU) interpolated to the times ``t`` and moved to the antenna [rad, rad, m]."""
+    from insproc.attitude import euler_to_dcm
+    from insproc.earth import radii_of_curvature
+
+    tt = traj["time"]
+    L = np.interp(t, tt, np.radians(traj["lat"]))
+    lam = np.interp(t, tt, np.radians(traj["lon"]))
+    h = np.interp(t, tt, traj["height"])
+    euler = np.column_stack([
+        np.interp(t, tt, np.unwrap(np.radians(traj[k]))) for k in ("roll", "pitch", "yaw")])
+    d_n = euler_to_dcm(euler) @ LEVER_ARM_B                      # (n, 3) NED offset [m]
+    R_N, R_E = radii_of_curvature(L)
+    return (L + d_n[:, 0] / (R_N + h), lam + d_n[:, 1] / ((R_E + h) * np.cos(L)), h - d_n[:, 2])
+
+
+def horizontal_errors(traj: dict[str, np.ndarray], gnss: dict[str, np.ndarray],
+                      mask: np.ndarray) -> np.ndarray:
+    """Horizontal distance antenna(solution) - RTK fix at the GNSS epochs in ``mask`` [m]."""
+    from insproc.earth import llh_to_ned_offset
+
+    mask = mask & (gnss["time"] >= traj["time"][0]) & (gnss["time"] <= traj["time"][-1])
+    t = gnss["time"][mask]
+    if t.size == 0:
+        return np.empty(0)
+    L_a, lam_a, h_a = antenna_llh(traj, t)
+    d = llh_to_ned_offset(L_a, lam_a, h_a, np.radians(gnss["lat"][mask]),
+                          np.radians(gnss["lon"][mask]), gnss["height"][mask])
+    return np.hypot(d[:, 0], d[:, 1])
+
+
+def _stats(e: np.ndarray) -> dict:
+    if e.size == 0:
+        return {"n": 0, "max_m": None, "rms_m": None}
+    return {"n": int(e.size), "max_m": float(e.max()), "rms_m": float(np.sqrt(np.mean(e ** 2)))}
+
+
+def evaluate(out_dir: Path, gnss: dict[str, np.ndarray], windows: list[tuple[float, float]]) -> dict:
+    solutions = {"forward": read_csv(out_dir / "forward.csv"),
+                 "smoothed": read_csv(out_dir / "trajectory.csv")}
+    fix = gnss["fix"] == FIX_RTK
+    speed = np.hypot(gnss["vel_n"], gnss["vel_e"])
+    rows = []
+    outside = fix.copy()
+    for a, b in windows:
+        inside = (gnss["time"] >= a) & (gnss["time"] <= b)
+        outside &= ~((gnss["time"] >= a - 5.0) & (gnss["time"] <= b + 5.0))
+        row = {"start": a, "end": b, "gnss_epochs": int(inside.sum()),
+               "rtk_fixes": int((inside & fix).sum()),
+               "mean_speed_m_s": float(speed[inside].mean()) if inside.any() else None,
+               "moving_fraction": float((speed[inside] > MOVING_SPEED).mean()) if inside.any() else None}
+        for name, traj in solutions.items():
+            row[name] = _stats(horizontal_errors(traj, gnss, inside & fix))
+        f, s = row["forward"]["rms_m"], row["smoothed"]["rms_m"]
+        row["rms_ratio_smoothed_over_forward"] = s / f if f and s is not None else None
+        rows.append(row)
+    # with GNSS: the RTK fixes at least 5 s away from every window (sanity of the comparison:
+    # antenna transfer, time tags; should be a few cm)
+    with_gnss = {name: _stats(horizontal_errors(traj, gnss, outside))
+                 for name, traj in solutions.items()}
+    span = {"start": float(solutions["smoothed"]["time"][0]),
+            "end": float(solutions["smoothed"]["time"][-1])}
+    return {"windows": rows, "with_gnss": with_gnss, "trajectory_span": span}
+
+
+# ------------------------------------------------------------------------------ runs
+
+
+def run_case(config: Path, out_dir: Path, windows: list[tuple[float, float]],
+             plots: bool = False) -> dict:
+    cmd = [str(INSPROC), "run", str(config), "-o", str(out_dir), "--overwrite", "--quiet", "--json"]
+    if not plots:
+        cmd.append("--no-plots")   # not needed here (and see --plots in main)
+    for a, b in windows:
+        cmd += ["--gnss-outage", f"{a:.3f},{b:.3f}"]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, check=False, capture_output=True, text=True, cwd=REPO,
+                          env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
+    shown = [_rel(Path(c), REPO) if os.path.isabs(c) else c for c in cmd]
+    record = {"command": shown, "command_line": shlex.join(shown), "cwd": ".",
+              "returncode": proc.returncode, "seconds": time.perf_counter() - t0}
+    if proc.returncode != 0:
+        record["stderr"] = proc.stderr.strip()
+        return record
+    record["summary"] = json.loads(proc.stdout.strip().splitlines()[-1])
+    info = json.loads((out_dir / "run.json").read_text())["info"]
+    record["mode"] = info.get("mode")
+    record["initial_state"] = info.get("initial_state")
+    record["gnss_outages"] = info.get("gnss_outages")
+    return record
+
+
+def _fmt(x, spec=".2f") -> str:
+    return "-" if x is None else format(x, spec)
+
+
+def print_table(cases: list[dict]) -> None:
+    head = (f"{'variant':<7} {'schedule':<9} {'outage window [GPS s]':<23} {'v[m/s]':>6} "
+            f"{'mov':>4} {'n':>4} {'fwd max':>8} {'fwd RMS':>8} {'smo max':>8} {'smo RMS':>8} {'s/f RMS':>8}")
+    print(head)
+    print("-" * len(head))
+    for case in cases:
+        if case["run"]["returncode"] != 0:
+            print(f"{case['variant']:<7} {case['schedule']:<9} RUN FAILED: {case['run'].get('stderr')}")
+            continue
+        for w in case["evaluation"]["windows"]:
+            f, s = w["forward"], w["smoothed"]
+            print(f"{case['variant']:<7} {case['schedule']:<9} {w['start']:10.1f}-{w['end']:<12.1f} "
+                  f"{_fmt(w['mean_speed_m_s'], '.1f'):>6} {_fmt(w['moving_fraction'], '.0%'):>4} "
+                  f"{f['n']:>4} {_fmt(f['max_m']):>8} "
+                  f"{_fmt(f['rms_m']):>8} {_fmt(s['max_m']):>8} {_fmt(s['rms_m']):>8} "
+                  f"{_fmt(w['rms_ratio_smoothed_over_forward'], '.3f'):>8}")
+        g = case["evaluation"]["with_gnss"]
+        print(f"{case['variant']:<7} {case['schedule']:<9} {'with GNSS (outside)':<23} {'':>6} "
+              f"{'':>4} {g['forward']['n']:>4} {_fmt(g['forward']['max_m'], '.3f'):>8} "
+              f"{_fmt(g['forward']['rms_m'], '.3f'):>8} {_fmt(g['smoothed']['max_m'], '.3f'):>8} "
+              f"{_fmt(g['smoothed']['rms_m'], '.3f'):>8}")
+    print("horizontal errors at the antenna against the RTK fixes (fix 4) [m]; "
+          "v = mean GNSS speed in the window, mov = share of its epochs above "
+          f"{MOVING_SPEED:g} m/s; n = fixes compared; s/f = smoothed RMS / forward RMS; "
+          "'with GNSS': fixes more than 5 s from every window")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--work", type=Path, default=None,
+                        help=f"work folder (default {_rel(DEFAULT_WORK, REPO)} when it is "
+                             "git-ignored, else a temporary folder)")
+    parser.add_argument("--results", type=Path, default=RESULTS)
+    parser.add_argument("--plots", action="store_true",
+                        help="let insproc write track.png and sigma.png too (default --no-plots: "
+                             "the evaluation does not use them)")
+    args = parser.parse_args()
+
+    if not (SOURCE / "imu_1934.csv").exists():
+        sys.exit(f"real_drive: the drive is not at {SOURCE} (expected ../shared/data/drive-0708)")
+    if not INSPROC.exists():
+        sys.exit(f"real_drive: {INSPROC} not found; run with the venv's python")
+    if args.work is not None:
+        work = args.work.resolve()
+    elif "benchmarks/data/" in (REPO / ".gitignore").read_text().split():
+        work = DEFAULT_WORK
+    else:
+        work = Path(tempfile.mkdtemp(prefix="real_drive_"))
+    work.mkdir(parents=True, exist_ok=True)
+
+    gnss_csv = convert_gnss(work)
+    configs = write_configs(work, gnss_csv)
+    gnss = read_csv(gnss_csv)
+    t0, t_end = imu_span()
+    schedules = {name: schedule_windows(t0, t_end, *lp) for name, lp in SCHEDULES.items()}
+
+    cases = []
+    for variant, config in configs.items():
+        for sched, windows in schedules.items():
+            out_dir = work / f"out-{variant}-{sched.replace('/', '-')}"
+            run = run_case(config, out_dir, windows, plots=args.plots)
+            case = {"variant": variant, "schedule": sched, "config": _rel(config, REPO),
+                    "output_dir": _rel(out_dir, REPO), "run": run}
+            if run["returncode"] == 0:
+                case["evaluation"] = evaluate(out_dir, gnss, windows)
+            cases.append(case)
+            print(f"ran {variant} {sched}: rc={run['returncode']} ({run['seconds']:.1f} s)",
+                  file=sys.stderr)
+
+    print_table(cases)
+    import insproc
+
+    results = {
+        "description": "insproc run on the whole drive-0708 log with GNSS outages; horizontal "
+                       "error at the antenna (lever arm (0, -0.05, 0) m body FRD) of forward.csv "
+                       "and trajectory.csv (RTS smoothed) against the RTK fixes (fix 4) removed "
+                       "in each window [m]",
+        "data": _rel(SOURCE, REPO),
+        "imu_span": {"start": t0, "end": t_end},
+        "gnss": {"file": _rel(gnss_csv, REPO), "epochs": int(gnss["time"].size),
+                 "rtk_fixes": int((gnss["fix"] == FIX_RTK).sum())},
+        "lever_arm_b_m": LEVER_ARM_B.tolist(),
+        "schedules": {name: {"length_s": lp[0], "period_s": lp[1], "windows": schedules[name]}
+                      for name, lp in SCHEDULES.items()},
+        "script": f"{_rel(Path(sys.executable), REPO)} {_rel(Path(__file__), REPO)}",
+        "cases": cases,
+        "_machine": {"insproc": getattr(insproc, "__version__", None),
+                     "python": platform.python_version(), "platform": platform.platform(),
+                     "date": time.strftime("%Y-%m-%d %H:%M:%S")},
+    }
+    args.results.write_text(json.dumps(results, indent=2) + "\n")
+    print(f"written to {_rel(args.results.resolve(), REPO)}", flush=True)
+    if any(c["run"]["returncode"] != 0 for c in cases):
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

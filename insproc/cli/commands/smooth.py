@@ -1,0 +1,59 @@
+"""``insproc smooth``: RTS-smooth a forward run stored by ``insproc run --keep-store``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+
+@click.command("smooth")
+@click.argument("run_dir", type=click.Path(file_okay=False))
+@click.option("-o", "--output-dir", "output_dir", default=None, type=click.Path(file_okay=False),
+              help="Folder for smoothed.csv, smoothed_states.csv and smooth.json [default: RUN_DIR].")
+@click.option("--overwrite", is_flag=True, help="Replace existing outputs.")
+@click.option("--quiet", is_flag=True, help="No summary on stderr.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
+def smooth_command(run_dir: str, output_dir: str | None, overwrite: bool, quiet: bool,
+                   as_json: bool) -> None:
+    """Smooth a stored forward run: RUN_DIR/store (from `insproc run --keep-store`) and the
+    IMU log it names (checked against its SHA-256) give the smoothed trajectory."""
+    from insproc.cli.common import sha256_of
+    from insproc.cli.commands.run import _states_table
+    from insproc.errors import DataError
+    from insproc.io.columnmap import ColumnMap
+    from insproc.io.csv import read_imu, write_table, write_trajectory
+    from insproc.io.outputs import OutputDir
+    from insproc.io.store import open_store
+    from insproc.pipeline.run import smooth_stored
+
+    store = open_store(Path(run_dir) / "store")
+    imu_meta = store.meta.get("imu")
+    if not isinstance(imu_meta, dict) or not isinstance(imu_meta.get("file"), str):
+        raise DataError("the store does not name its IMU log", source=str(Path(run_dir) / "store" / "store.json"))
+    imu_path = Path(imu_meta["file"])
+    if not imu_path.is_file():
+        raise DataError("IMU log of the stored run not found", source=str(imu_path))
+    if sha256_of(imu_path) != imu_meta.get("sha256"):
+        raise DataError("the IMU log has changed since the run (SHA-256 differs)", source=str(imu_path))
+    fmt = imu_meta.get("format")
+    imu = read_imu(imu_path, ColumnMap.from_dict(fmt, key="imu.format") if fmt else None)
+
+    out = OutputDir(output_dir if output_dir is not None else run_dir, overwrite=overwrite)
+    out.check_free("smoothed.csv", "smoothed_states.csv", "smooth.json")
+    epochs, traj, stats = smooth_stored(store, imu)
+    with out:
+        write_trajectory(traj, out.stage("smoothed.csv"))
+        write_table(out.stage("smoothed_states.csv"), _states_table(epochs))
+        with open(out.stage("smooth.json"), "w", encoding="utf-8") as fh:
+            json.dump({"run_dir": str(Path(run_dir).resolve()), "imu": imu_meta, "smoother": stats},
+                      fh, indent=2)
+            fh.write("\n")
+    summary = {"output_dir": str(out.root), "trajectory": str(out.root / "smoothed.csv"),
+               "epochs": len(traj), "filter_epochs": stats["epochs"]}
+    if as_json:
+        click.echo(json.dumps(summary))
+    elif not quiet:
+        click.echo(f"wrote {summary['trajectory']} ({summary['epochs']} epochs, "
+                   f"{summary['filter_epochs']} filter epochs smoothed)")
