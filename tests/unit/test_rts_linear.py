@@ -90,3 +90,18 @@ def test_rts_equals_batch_least_squares(chunk):
     np.testing.assert_allclose(ep.P_diag, var_ls, rtol=1e-8, atol=1e-14)
     # and the smoother did something: the forward estimate in the gap is far from it
     assert np.abs(nominal[60:95, 0] - x_ls[60:95, 0]).max() > 10 * np.abs(smoothed - x_ls).max() + 1e-3
+
+
+def test_trajectory_take_and_concatenate_with_extras():
+    from insproc.timeseries import Trajectory
+
+    n = 10
+    t = Trajectory(time=np.arange(n, dtype=float), L_b=np.zeros(n), lambda_b=np.zeros(n),
+                   h_b=np.arange(n, dtype=float), v_eb_n=np.zeros((n, 3)),
+                   C_b_n=np.tile(np.eye(3), (n, 1, 1)), extra={"a": np.arange(n, dtype=float)})
+    part = t.take(slice(2, 5))
+    assert np.array_equal(part.extra["a"], [2.0, 3.0, 4.0]) and len(part) == 3
+    mask = t.take(np.arange(n) % 3 == 0)
+    assert np.array_equal(mask.extra["a"], [0.0, 3.0, 6.0, 9.0])
+    back = Trajectory.concatenate([t.take(slice(0, 4)), t.take(slice(4, None))])
+    assert np.array_equal(back.h_b, t.h_b) and np.array_equal(back.extra["a"], t.extra["a"])
