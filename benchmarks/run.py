@@ -234,7 +234,9 @@ def case_smoother(repeat: int) -> dict:
     run_forward(imu.take(slice(0, 4000)), init, s, gnss=gnss, store=warm, keep_trajectory=False)
     smooth_run(warm, imu.take(slice(0, 4000)), layout, coning_sculling=True, hold_height=False)
     best = {}
+    traj = stats = None
     for _ in range(max(1, min(repeat, 2))):
+        del traj, stats
         shutil.rmtree(folder, ignore_errors=True)
         store = DiskStore(folder)
         t0 = time.perf_counter()

@@ -81,24 +81,48 @@ def rts_backward_chunk(Phi, P_prior, P_post, dx, has_next, c_ds, c_Ps, c_Phi, c_
     """
     m, n = dx.shape
     d = np.empty(n)
+    ds = np.empty(n)
+    sc = np.empty(n)
+    Pn = np.empty((n, n))
+    B = np.empty((n, n))
+    A = np.empty((n, n))
+    At = np.empty((n, n))
+    D = np.empty((n, n))
+    AD = np.empty((n, n))
+    Ps = np.empty((n, n))
     for r in range(m - 1, -1, -1):
         Pp = P_post[r]
         if has_next:
             for i in range(n):
                 d[i] = c_ds[i] + c_dx[i]
-            s = np.sqrt(np.diag(c_Pprior))
-            Pn = c_Pprior / np.outer(s, s)
-            B = (c_Phi @ Pp) / s.reshape(n, 1)
+                sc[i] = np.sqrt(c_Pprior[i, i])
+            for i in range(n):
+                for j in range(n):
+                    Pn[i, j] = c_Pprior[i, j] / (sc[i] * sc[j])
+            np.dot(c_Phi, Pp, B)
+            for i in range(n):
+                for j in range(n):
+                    B[i, j] /= sc[i]
             Y = np.linalg.solve(Pn, B)
-            At = Y / s.reshape(n, 1)            # P(-)^-1 Phi P(+)
-            A = At.T.copy()
-            ds = A @ d
-            D = c_Ps - c_Pprior
-            Ps = Pp + A @ D @ At
-            Ps = 0.5 * (Ps + Ps.T)
+            for i in range(n):
+                for j in range(n):
+                    v = Y[i, j] / sc[i]          # (P(-)^-1 Phi P(+))[i, j] = A[j, i]
+                    At[i, j] = v
+                    A[j, i] = v
+                    D[i, j] = c_Ps[i, j] - c_Pprior[i, j]
+            np.dot(A, d, ds)
+            np.dot(A, D, AD)
+            np.dot(AD, At, Ps)
+            for i in range(n):
+                for j in range(i, n):
+                    v = Pp[i, j] + 0.5 * (Ps[i, j] + Ps[j, i])
+                    Ps[i, j] = v
+                    Ps[j, i] = v
         else:
-            ds = np.zeros(n)
-            Ps = Pp.copy()
+            for i in range(n):
+                ds[i] = 0.0
+                for j in range(n):
+                    Ps[i, j] = Pp[i, j]
             has_next = True
         for i in range(n):
             out_ds[r, i] = ds[i]

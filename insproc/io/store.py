@@ -4,7 +4,7 @@ A store folder holds ``store.json`` (format, number of epochs and states, chunk 
 run facts the smoother needs) and, per chunk, one ``.npy`` file per field
 (``c00000_Phi.npy`` ...; fields of :mod:`insproc.estimation.history`).  :class:`DiskStore`
 keeps chunks in memory until they exceed ``spill_bytes`` and then writes every chunk to disk,
-so a short run never touches the disk and a long one holds a chunk or two at a time.
+so a short run never touches the disk (64 MB: about 20 min of a 15-state run at 10 Hz filter epochs) and a long one holds a chunk or two at a time.
 
 Reading a stored folder (:func:`open_store`) treats it as untrusted: the JSON is checked
 field by field, every ``.npy`` header is read and compared with the declared shapes and the
@@ -47,7 +47,7 @@ class DiskStore:
         Memory held before spilling (0: write every chunk to disk at once).
     """
 
-    def __init__(self, folder: str | Path, spill_bytes: int = 256 * 2**20) -> None:
+    def __init__(self, folder: str | Path, spill_bytes: int = 64 * 2**20) -> None:
         self.folder = Path(folder)
         self.spill_bytes = int(spill_bytes)
         self.meta: dict = {}
