@@ -258,7 +258,7 @@ def euler_sigma(P_att: np.ndarray, C_b_n: np.ndarray) -> np.ndarray:
 
     ``delta_psi_nb_n = T d_euler`` with T's columns the NED axes of roll (C_b_n e_1), pitch
     ((-sin yaw, cos yaw, 0)) and yaw ((0, 0, 1)) errors (see predict.euler_error_matrix);
-    the Euler covariance is ``T^-1 P T^-T`` (singular at pitch +-90 deg: pseudo-inverse).
+    the Euler covariance is ``T^-1 P T^-T`` (singular at pitch +-90 deg: pseudo-inverse there).
     """
     yaw = np.arctan2(C_b_n[:, 1, 0], C_b_n[:, 0, 0])
     T = np.zeros(C_b_n.shape)
@@ -266,7 +266,14 @@ def euler_sigma(P_att: np.ndarray, C_b_n: np.ndarray) -> np.ndarray:
     T[:, 0, 1] = -np.sin(yaw)
     T[:, 1, 1] = np.cos(yaw)
     T[:, 2, 2] = 1.0
-    Ti = np.linalg.pinv(T)
+    det = np.linalg.det(T)
+    ok = np.abs(det) > 1e-9
+    Ti = np.empty_like(T)
+    if ok.all():
+        Ti[:] = np.linalg.inv(T)
+    else:
+        Ti[ok] = np.linalg.inv(T[ok])
+        Ti[~ok] = np.linalg.pinv(T[~ok])
     cov = Ti @ P_att @ np.swapaxes(Ti, -1, -2)
     return np.sqrt(np.maximum(np.diagonal(cov, axis1=-2, axis2=-1), 0.0))
 

@@ -330,12 +330,13 @@ def epoch_sigmas(P_diag: np.ndarray, P_att: np.ndarray, nominal: np.ndarray,
 
 def trajectory_between(r0: int, r1: int, imu_time: np.ndarray, inc, epochs: SmoothedEpochs,
                        layout: StateLayout, *, hold_height: bool, smoothed: bool = True,
-                       sigmas: tuple | None = None) -> Trajectory:
+                       sigmas: tuple | None = None, skip_first: bool = False) -> Trajectory:
     """The IMU-rate trajectory over epochs r0..r1 (samples index[r0]..index[r1]).
 
     With ``smoothed`` the RTS solution with smoothed sigmas and biases; otherwise the forward
     solution re-run from the store, with the per-epoch NED position, velocity and Euler
     sigmas ``sigmas`` (the forward filter's; default: those of ``epochs.P_diag``).
+    ``skip_first`` leaves out sample index[r0] (the last sample of the previous piece).
     """
     idx = epochs.index
     core = slice(0, 9)
@@ -362,12 +363,14 @@ def trajectory_between(r0: int, r1: int, imu_time: np.ndarray, inc, epochs: Smoo
     def interp(a):
         return np.column_stack([np.interp(t, te, a[:, i]) for i in range(a.shape[1])])
 
+    k = 1 if skip_first else 0
+    t = t[k:]
     b = interp(np.column_stack([nom[:, NOMINAL["b_a"]], nom[:, NOMINAL["b_g"]]]))
     extra = {f"accel_bias_{a}": b[:, i] for i, a in enumerate("xyz")}
     extra.update({f"gyro_bias_{a}": b[:, 3 + i] for i, a in enumerate("xyz")})
-    return Trajectory(time=t, L_b=o_pos[:, 0], lambda_b=o_pos[:, 1], h_b=o_pos[:, 2],
-                      v_eb_n=o_vel, C_b_n=o_C, sigma_r_n=interp(sig_r), sigma_v_n=interp(sig_v),
-                      sigma_euler=interp(sig_e), extra=extra)
+    return Trajectory(time=t, L_b=o_pos[k:, 0], lambda_b=o_pos[k:, 1], h_b=o_pos[k:, 2],
+                      v_eb_n=o_vel[k:], C_b_n=o_C[k:], sigma_r_n=interp(sig_r),
+                      sigma_v_n=interp(sig_v), sigma_euler=interp(sig_e), extra=extra)
 
 
 class RenderedTrajectory:
@@ -402,9 +405,9 @@ class RenderedTrajectory:
             r1 = min(max(r1, r0 + 1), N - 1)
             tr = trajectory_between(r0, r1, self.imu_time, self.inc, self.epochs, self.layout,
                                     hold_height=self.hold_height, smoothed=self.smoothed,
-                                    sigmas=self.sigmas)
+                                    sigmas=self.sigmas, skip_first=step == 1 and not first)
             if step == 1:
-                yield tr if first else tr.take(slice(1, None))
+                yield tr
             else:
                 j = np.arange(idx[r0], idx[r1] + 1)
                 yield tr.take((j % step == 0) & (first | (j > idx[r0])))
