@@ -89,8 +89,9 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
                                  "format": (cfg.raw.get("imu") or {}).get("format")}
         try:
             with progress_bar(progress_enabled(ctx, quiet), "filter") as on_progress:
+                wanted = keep_store or cfg["smoother.method"] == "rts"
                 result = run(cfg, RunInputs(imu=imu, gnss=gnss, mag=mag), on_progress=on_progress,
-                             store=store)
+                             store=store if wanted else None)
             if keep_store:
                 if store.n_epochs == 0:
                     raise ConfigError("--keep-store needs the filter (there is no aiding)",
