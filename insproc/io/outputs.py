@@ -63,17 +63,14 @@ class OutputDir:
         return self.root / p
 
     def stage(self, name: str) -> Path:
-        """A temporary path to write output ``name`` to; it becomes ``root/name`` on success."""
+        """A temporary path to write output ``name`` to (a file, or a folder the caller
+        creates); it becomes ``root/name`` on success."""
         final = self.final_path(name)
         if final.exists() and not self.overwrite:
             raise InsprocError("output exists", source=str(final), hint="use --overwrite to replace it")
         tmp = self.root / f".{final.name}.{self._token}.tmp"
         self._staged[final] = tmp
         return tmp
-
-    def stage_dir(self, name: str) -> Path:
-        """A temporary folder path (not created) that becomes ``root/name`` on success."""
-        return self.stage(name)
 
     def scratch(self, name: str) -> Path:
         """A hidden path inside the folder for working files that are never an output."""

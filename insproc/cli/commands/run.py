@@ -82,7 +82,7 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
             inputs[name] = {"file": str(section.file), "sha256": sha256_of(section.file),
                             "samples": len(data)}
     with out:
-        store_dir = out.stage_dir("store") if keep_store else out.scratch("store")
+        store_dir = out.stage("store") if keep_store else out.scratch("store")
         store = DiskStore(store_dir, spill_bytes=0 if keep_store else 64 * 2**20)
         if "imu" in inputs:
             store.meta["imu"] = {**inputs["imu"], "file": str(Path(cfg.imu.file).resolve()),
