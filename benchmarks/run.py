@@ -240,9 +240,11 @@ def case_smoother(repeat: int) -> dict:
         shutil.rmtree(folder, ignore_errors=True)
         store = DiskStore(folder)
         t0 = time.perf_counter()
-        run_forward(imu, init, s, gnss=gnss, store=store, keep_trajectory=False)
+        res = run_forward(imu, init, s, gnss=gnss, store=store, keep_trajectory=False)
         t1 = time.perf_counter()
-        _, traj, stats, _ = smooth_run(store, imu, layout, coning_sculling=True, hold_height=False)
+        _, traj, stats, _ = smooth_run(store, imu, layout, coning_sculling=True, hold_height=False,
+                                       increments=res.increments)
+        del res
         n_out = sum(len(c) for c in traj.chunks())
         t2 = time.perf_counter()
         for key, value in (("forward_s", t1 - t0), ("smoother_s", t2 - t1),

@@ -152,12 +152,15 @@ class ForwardResult:
     innovations : dict of arrays, one row per measurement component (time, type, component,
         innovation, sigma, normalised, accepted).
     stats : counts and NIS statistics per measurement type.
+    increments : the IMU increments the pass integrated (nav.increments), kept when it
+        recorded a store, so that the smoother re-runs the strapdown on the same ones.
     """
 
     trajectory: Trajectory | None
     epochs: dict
     innovations: dict
     stats: dict
+    increments: object = None
 
 
 class _Innovations:
@@ -456,7 +459,7 @@ def run_forward(
                                     noise.S_g, noise.S_a, noise.q_ba, noise.q_bg, noise.tau_a,
                                     noise.tau_g, e_time, e_idx, e_bias, e_Pdiag, e_Lh, e_P_att, e_C,
                                     *offsets, G_g, rec, hb.base, hb.time, hb.index, hb.nominal,
-                                    hb.dx, hb.updated, hb.Phi, hb.P_prior, hb.P_post)
+                                    hb.dx, hb.updated, hb.Phi, hb.P_prior)
             cur, ob = int(cur), int(ob)
             if rec:
                 history_tail(k0 + 1 - hb.base, k1 + 1 - hb.base)
@@ -644,7 +647,8 @@ def run_forward(
     stats["scale_cross_coupling"] = {"M_a": M_a.tolist(), "M_g": M_g.tolist()}
     if "G_g" in lay:
         stats["g_sensitivity_rad_per_s_per_m_s2"] = G_g.tolist()
-    return ForwardResult(trajectory=traj, epochs=epochs, innovations=innov.arrays(), stats=stats)
+    return ForwardResult(trajectory=traj, epochs=epochs, innovations=innov.arrays(), stats=stats,
+                         increments=inc if rec else None)
 
 
 

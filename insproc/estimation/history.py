@@ -16,6 +16,10 @@ time, to a store: :class:`MemoryStore` here, a store that spills to disk in
 ``light()`` (the small per-epoch arrays, concatenated) and ``reversed_chunks()`` (the
 matrices, last chunk first).
 
+An epoch without a measurement update has P(+) = P(-), so a chunk's ``P_post`` holds rows
+for the updated epochs only, in epoch order (``updated`` says which): with 1 Hz GNSS and
+10 Hz filter epochs that is a third less to store and read back.
+
 Nominal vector (``NOMINAL``, 61 values per epoch), in this order::
 
     pos (L, lambda, h) | v_eb_n | C_b_n (row-major) | b_a | b_g | M_a | M_g | G_g |
@@ -27,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["NOMINAL", "NOMINAL_SIZE", "HistoryBuffer", "MemoryStore", "LIGHT_FIELDS",
-           "HEAVY_FIELDS"]
+           "HEAVY_FIELDS", "check_chunk"]
 
 #: name -> slice of the nominal vector
 NOMINAL = {
@@ -72,13 +76,25 @@ class HistoryBuffer:
         return global_row - self.base
 
     def flush(self) -> None:
-        """Hand the filled rows to the store."""
+        """Hand the filled rows to the store (``P_post`` of the updated epochs only)."""
         if self.fill == 0:
             return
         k = self.fill
-        self.store.append({name: getattr(self, name)[:k] for name in LIGHT_FIELDS + HEAVY_FIELDS})
+        chunk = {name: getattr(self, name)[:k] for name in LIGHT_FIELDS + HEAVY_FIELDS}
+        chunk["P_post"] = self.P_post[:k][self.updated[:k]]
+        self.store.append(chunk)
         self.base += k
         self.fill = 0
+
+
+def check_chunk(chunk: dict) -> None:
+    """Raise ValueError unless the chunk's arrays agree in length (``P_post``: updated rows)."""
+    m = len(chunk["time"])
+    u = int(np.count_nonzero(chunk["updated"]))
+    for name in LIGHT_FIELDS + HEAVY_FIELDS:
+        want = u if name == "P_post" else m
+        if len(chunk[name]) != want:
+            raise ValueError(f"chunk field {name} has {len(chunk[name])} rows, expected {want}")
 
 
 class MemoryStore:
@@ -91,6 +107,7 @@ class MemoryStore:
         self.meta: dict = {}
 
     def append(self, chunk: dict) -> None:
+        check_chunk(chunk)
         self._chunks.append({k: np.array(v) for k, v in chunk.items()})
         self.n_epochs += len(chunk["time"])
         self.n_states = chunk["dx"].shape[1]

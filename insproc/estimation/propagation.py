@@ -187,7 +187,7 @@ def advance_plain(events, k_start, k_stop, cur, t, dt, alpha, upsilon, pos, vel,
                   S_g, S_a, q_ba, q_bg, tau_a, tau_g,
                   e_time, e_idx, e_bias, e_Pdiag, e_Lh, e_P_att, e_C, o_sa, o_sg, o_ma, o_mg,
                   o_gg, G_g, rec, h_base, h_time, h_index, h_nominal, h_dx, h_updated, h_Phi,
-                  h_Pprior, h_Ppost):
+                  h_Pprior):
     """Filter epochs without measurements, compiled: strapdown, propagation, record.
 
     Processes ``events[k_start:k_stop]`` (IMU sample indices) from sample ``cur``; the record
@@ -200,7 +200,8 @@ def advance_plain(events, k_start, k_stop, cur, t, dt, alpha, upsilon, pos, vel,
 
     With ``rec`` the smoother's history (estimation.history.HistoryBuffer arrays h_*) gets
     row ``k + 1 - h_base``: time, sample index, nominal (pos, vel, C, b_a, b_g, M_a, M_g,
-    G_g; the rest of the nominal vector is the caller's), no correction, Phi, P(-) = P(+).
+    G_g; the rest of the nominal vector is the caller's), no correction, Phi and P(-) (no
+    update: P(+) = P(-), so no P_post row).
     """
     f_b = np.empty(3)
     w_b = np.empty(3)
@@ -242,7 +243,6 @@ def advance_plain(events, k_start, k_stop, cur, t, dt, alpha, upsilon, pos, vel,
                 for j in range(P.shape[0]):
                     h_Phi[q, i, j] = Phi[i, j]
                     h_Pprior[q, i, j] = P[i, j]
-                    h_Ppost[q, i, j] = P[i, j]
         cur = e
     return cur, o_base
 

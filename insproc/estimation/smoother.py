@@ -47,18 +47,22 @@ from insproc.timeseries import Trajectory
 
 __all__ = ["SmoothedEpochs", "rts_backward_chunk", "rts", "smoothed_nominal", "render",
            "epochs_table", "constant_states",
-           "trajectory_between", "epoch_sigmas", "RenderedTrajectory"]
+           "trajectory_between", "epoch_sigmas", "RenderedTrajectory", "interp_columns"]
 
 
 @numba.njit(cache=True)
-def rts_backward_chunk(Phi, P_prior, P_post, dx, has_next, c_ds, c_Ps, c_Phi, c_Pprior, c_dx,
-                       out_ds, out_Ps_diag, out_Ps_att):
+def rts_backward_chunk(Phi, P_prior, P_post, updated, dx, has_next, c_ds, c_Ps, c_Phi, c_Pprior,
+                       c_dx, out_ds, out_Ps_diag, out_Ps_att):
     """Backward RTS recursion over one chunk of epochs, last row first (closed-loop form).
 
     Parameters
     ----------
-    Phi, P_prior, P_post : (m, n, n) float64
-        Transition matrix from the previous epoch, a-priori and a-posteriori covariance.
+    Phi, P_prior : (m, n, n) float64
+        Transition matrix from the previous epoch, a-priori covariance.
+    P_post : (u, n, n) float64
+        A-posteriori covariance of the ``u`` updated epochs, in order (elsewhere P(+) = P(-)).
+    updated : (m,) bool
+        Which epochs had a measurement update.
     dx : (m, n) float64
         Correction fed back at each epoch (zero where there was no update).
     has_next : bool
@@ -76,37 +80,92 @@ def rts_backward_chunk(Phi, P_prior, P_post, dx, has_next, c_ds, c_Ps, c_Phi, c_
 
     Notes
     -----
-    ``A^T = P(-)^-1 Phi P(+)`` is solved with P(-) scaled to unit diagonal first: the
-    position states in radians and the bias states differ by twelve orders of magnitude.
+    ``A^T = P(-)^-1 Phi P(+)`` is solved by Cholesky factors of P(-) scaled to unit diagonal
+    first (the position states in radians and the bias states differ by twelve orders of
+    magnitude), with an LU solve as the fallback should rounding leave the scaled matrix
+    not positive definite.  ``Phi P(+)`` uses the non-zeros of each row of Phi only (the
+    bias, scale-factor and other sensor-error rows are diagonal).
     """
     m, n = dx.shape
-    d = np.empty(n)
-    ds = np.empty(n)
-    sc = np.empty(n)
-    Pn = np.empty((n, n))
-    B = np.empty((n, n))
-    A = np.empty((n, n))
-    At = np.empty((n, n))
-    D = np.empty((n, n))
-    AD = np.empty((n, n))
-    Ps = np.empty((n, n))
+    d = np.empty(n); ds = np.empty(n); sc = np.empty(n); isc = np.empty(n)
+    L = np.empty((n, n)); Z = np.empty((n, n)); At = np.empty((n, n)); A = np.empty((n, n))
+    D = np.empty((n, n)); AD = np.empty((n, n)); Ps = np.empty((n, n)); B = np.empty((n, n))
+    nzc = np.empty((n, n), dtype=np.int64); nzn = np.empty(n, dtype=np.int64)
+    p = P_post.shape[0]
     for r in range(m - 1, -1, -1):
-        Pp = P_post[r]
+        if updated[r]:
+            p -= 1
+            Pp = P_post[p]
+        else:
+            Pp = P_prior[r]
         if has_next:
             for i in range(n):
                 d[i] = c_ds[i] + c_dx[i]
                 sc[i] = np.sqrt(c_Pprior[i, i])
+                isc[i] = 1.0 / sc[i]
+            # Cholesky of the unit-diagonal scaled P(-): L L^T
+            ok = True
+            for j in range(n):
+                s = 1.0
+                for k in range(j):
+                    s -= L[j, k] * L[j, k]
+                if s <= 0.0:
+                    ok = False
+                    break
+                ljj = np.sqrt(s)
+                L[j, j] = ljj
+                il = 1.0 / ljj
+                for i in range(j + 1, n):
+                    v = c_Pprior[i, j] * isc[i] * isc[j]
+                    for k in range(j):
+                        v -= L[i, k] * L[j, k]
+                    L[i, j] = v * il
+            # B = Phi Pp using the nonzeros of Phi's rows
+            for i in range(n):
+                c = 0
+                for j in range(n):
+                    if c_Phi[i, j] != 0.0:
+                        nzc[i, c] = j
+                        c += 1
+                nzn[i] = c
             for i in range(n):
                 for j in range(n):
-                    Pn[i, j] = c_Pprior[i, j] / (sc[i] * sc[j])
-            np.dot(c_Phi, Pp, B)
+                    B[i, j] = 0.0
+                for q in range(nzn[i]):
+                    k = nzc[i, q]
+                    f = c_Phi[i, k]
+                    for j in range(n):
+                        B[i, j] += f * Pp[k, j]
+            if ok:
+                # forward substitution L Z = diag(isc) B
+                for i in range(n):
+                    for j in range(n):
+                        Z[i, j] = B[i, j] * isc[i]
+                    for k in range(i):
+                        lik = L[i, k]
+                        for j in range(n):
+                            Z[i, j] -= lik * Z[k, j]
+                    il = 1.0 / L[i, i]
+                    for j in range(n):
+                        Z[i, j] *= il
+                # back substitution L^T Y = Z (Y in Z)
+                for i in range(n - 1, -1, -1):
+                    for k in range(i + 1, n):
+                        lki = L[k, i]
+                        for j in range(n):
+                            Z[i, j] -= lki * Z[k, j]
+                    il = 1.0 / L[i, i]
+                    for j in range(n):
+                        Z[i, j] *= il
+            else:
+                for i in range(n):
+                    for j in range(n):
+                        L[i, j] = c_Pprior[i, j] * isc[i] * isc[j]
+                        B[i, j] *= isc[i]
+                Z[:, :] = np.linalg.solve(L, B)
             for i in range(n):
                 for j in range(n):
-                    B[i, j] /= sc[i]
-            Y = np.linalg.solve(Pn, B)
-            for i in range(n):
-                for j in range(n):
-                    v = Y[i, j] / sc[i]          # (P(-)^-1 Phi P(+))[i, j] = A[j, i]
+                    v = Z[i, j] * isc[i]
                     At[i, j] = v
                     A[j, i] = v
                     D[i, j] = c_Ps[i, j] - c_Pprior[i, j]
@@ -172,9 +231,12 @@ def rts(store, on_progress=None) -> SmoothedEpochs:
     for chunk in store.reversed_chunks():
         m = chunk["Phi"].shape[0]
         lo = hi - m
+        upd = np.ascontiguousarray(light["updated"][lo:hi], dtype=np.bool_)
+        if chunk["P_post"].shape[0] != np.count_nonzero(upd):
+            raise ValueError("a chunk's P_post rows do not match its updated epochs")
         has_next = rts_backward_chunk(
             np.ascontiguousarray(chunk["Phi"]), np.ascontiguousarray(chunk["P_prior"]),
-            np.ascontiguousarray(chunk["P_post"]), np.ascontiguousarray(light["dx"][lo:hi]),
+            np.ascontiguousarray(chunk["P_post"]), upd, np.ascontiguousarray(light["dx"][lo:hi]),
             has_next, c_ds, c_Ps, c_Phi, c_Pprior, c_dx, delta[lo:hi], P_diag[lo:hi], P_att[lo:hi])
         hi = lo
         if on_progress is not None:
@@ -328,49 +390,84 @@ def epoch_sigmas(P_diag: np.ndarray, P_att: np.ndarray, nominal: np.ndarray,
     return sig_r, sig_v, euler_sigma(P_att, C)
 
 
+@numba.njit(cache=True)
+def interp_columns(t, te, values, out):
+    """Linear interpolation of every column of ``values`` (at sorted times ``te``) to the
+    sorted times ``t``, into ``out`` (len(t), k); constant outside ``te``; the same numbers
+    as np.interp column by column, in one pass."""
+    N = te.size
+    r = 0
+    for j in range(t.size):
+        tj = t[j]
+        while r < N - 2 and te[r + 1] <= tj:
+            r += 1
+        if N == 1 or tj <= te[0]:
+            out[j, :] = values[0]
+            continue
+        if tj >= te[N - 1]:
+            out[j, :] = values[N - 1]
+            continue
+        dt = tj - te[r]
+        span = te[r + 1] - te[r]
+        for i in range(values.shape[1]):   # np.interp's arithmetic, for identical results
+            out[j, i] = (values[r + 1, i] - values[r, i]) / span * dt + values[r, i]
+
+
+class _Prepared:
+    """Per-epoch arrays the IMU-rate trajectory is made from, computed once per run.
+
+    err_start, err_end : (N, 9) errors removed at an interval's start and end (smoothed:
+    delta and delta + dx; forward: zero); nominal : (N, 61) contiguous; columns : (N, 15)
+    sigma_r_n, sigma_v_n, sigma_euler, b_a, b_g at the epochs (interpolated to the samples).
+    """
+
+    def __init__(self, epochs: SmoothedEpochs, layout: StateLayout, smoothed: bool,
+                 sigmas: tuple | None) -> None:
+        core = slice(0, 9)
+        if smoothed:
+            self.err_start = np.ascontiguousarray(epochs.delta[:, core])
+            self.err_end = np.ascontiguousarray(epochs.delta[:, core] + epochs.dx[:, core])
+        else:
+            self.err_start = np.zeros((epochs.index.size, 9))
+            self.err_end = self.err_start
+        self.nominal = np.ascontiguousarray(epochs.nominal)
+        nom = smoothed_nominal(epochs.nominal, epochs.delta if smoothed
+                               else np.zeros_like(epochs.delta), layout)
+        if sigmas is None:
+            sig = epoch_sigmas(epochs.P_diag, epochs.P_att, nom, layout)
+        else:
+            sig = tuple(np.asarray(a) for a in sigmas)
+        self.columns = np.ascontiguousarray(np.column_stack(
+            sig + (nom[:, NOMINAL["b_a"]], nom[:, NOMINAL["b_g"]])), dtype=float)
+
+
 def trajectory_between(r0: int, r1: int, imu_time: np.ndarray, inc, epochs: SmoothedEpochs,
                        layout: StateLayout, *, hold_height: bool, smoothed: bool = True,
-                       sigmas: tuple | None = None, skip_first: bool = False) -> Trajectory:
+                       sigmas: tuple | None = None, skip_first: bool = False,
+                       prepared: _Prepared | None = None) -> Trajectory:
     """The IMU-rate trajectory over epochs r0..r1 (samples index[r0]..index[r1]).
 
     With ``smoothed`` the RTS solution with smoothed sigmas and biases; otherwise the forward
     solution re-run from the store, with the per-epoch NED position, velocity and Euler
     sigmas ``sigmas`` (the forward filter's; default: those of ``epochs.P_diag``).
-    ``skip_first`` leaves out sample index[r0] (the last sample of the previous piece).
+    ``skip_first`` leaves out sample index[r0] (the last sample of the previous piece);
+    ``prepared`` carries the per-epoch arrays between calls (made here when None).
     """
+    pre = _Prepared(epochs, layout, smoothed, sigmas) if prepared is None else prepared
     idx = epochs.index
-    core = slice(0, 9)
-    if smoothed:
-        err_start = np.ascontiguousarray(epochs.delta[:, core])
-        err_end = np.ascontiguousarray(epochs.delta[:, core] + epochs.dx[:, core])
-    else:
-        err_start = np.zeros((idx.size, 9))
-        err_end = err_start
     m = int(idx[r1] - idx[r0] + 1)
     o_pos, o_vel, o_C = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3, 3))
-    render(r0, r1, imu_time, inc.dt, inc.alpha_ib_b, inc.upsilon_ib_b, idx,
-           np.ascontiguousarray(epochs.nominal), err_start, err_end, hold_height, o_pos, o_vel, o_C)
-    t = imu_time[idx[r0]: idx[r1] + 1]
-    ep = slice(r0, r1 + 1)
-    nom = smoothed_nominal(epochs.nominal[ep], epochs.delta[ep] if smoothed
-                           else np.zeros_like(epochs.delta[ep]), layout)
-    if sigmas is None:
-        sig_r, sig_v, sig_e = epoch_sigmas(epochs.P_diag[ep], epochs.P_att[ep], nom, layout)
-    else:
-        sig_r, sig_v, sig_e = (np.asarray(a)[ep] for a in sigmas)
-    te = epochs.time[ep]
-
-    def interp(a):
-        return np.column_stack([np.interp(t, te, a[:, i]) for i in range(a.shape[1])])
-
+    render(r0, r1, imu_time, inc.dt, inc.alpha_ib_b, inc.upsilon_ib_b, idx, pre.nominal,
+           pre.err_start, pre.err_end, hold_height, o_pos, o_vel, o_C)
     k = 1 if skip_first else 0
-    t = t[k:]
-    b = interp(np.column_stack([nom[:, NOMINAL["b_a"]], nom[:, NOMINAL["b_g"]]]))
-    extra = {f"accel_bias_{a}": b[:, i] for i, a in enumerate("xyz")}
-    extra.update({f"gyro_bias_{a}": b[:, 3 + i] for i, a in enumerate("xyz")})
+    t = imu_time[idx[r0] + k: idx[r1] + 1]
+    cols = np.empty((t.size, pre.columns.shape[1]))
+    interp_columns(t, epochs.time[r0:r1 + 1], pre.columns[r0:r1 + 1], cols)
+    extra = {f"accel_bias_{a}": cols[:, 9 + i] for i, a in enumerate("xyz")}
+    extra.update({f"gyro_bias_{a}": cols[:, 12 + i] for i, a in enumerate("xyz")})
     return Trajectory(time=t, L_b=o_pos[k:, 0], lambda_b=o_pos[k:, 1], h_b=o_pos[k:, 2],
-                      v_eb_n=o_vel[k:], C_b_n=o_C[k:], sigma_r_n=interp(sig_r),
-                      sigma_v_n=interp(sig_v), sigma_euler=interp(sig_e), extra=extra)
+                      v_eb_n=o_vel[k:], C_b_n=o_C[k:], sigma_r_n=cols[:, 0:3],
+                      sigma_v_n=cols[:, 3:6], sigma_euler=cols[:, 6:9], extra=extra)
 
 
 class RenderedTrajectory:
@@ -389,6 +486,7 @@ class RenderedTrajectory:
         self.hold_height, self.smoothed, self.sigmas = hold_height, smoothed, sigmas
         self.every, self.chunk_samples = int(every), int(chunk_samples)
         self.time = imu_time[::self.every]
+        self._prepared: _Prepared | None = None
 
     def __len__(self) -> int:
         return int(self.time.size)
@@ -396,6 +494,8 @@ class RenderedTrajectory:
     def chunks(self, every: int | None = None):
         """Trajectory pieces in time order (each sample once), decimated by ``every``."""
         step = self.every if every is None else int(every)
+        if self._prepared is None:
+            self._prepared = _Prepared(self.epochs, self.layout, self.smoothed, self.sigmas)
         idx = self.epochs.index
         N = idx.size
         r0 = 0
@@ -405,7 +505,7 @@ class RenderedTrajectory:
             r1 = min(max(r1, r0 + 1), N - 1)
             tr = trajectory_between(r0, r1, self.imu_time, self.inc, self.epochs, self.layout,
                                     hold_height=self.hold_height, smoothed=self.smoothed,
-                                    sigmas=self.sigmas, skip_first=step == 1 and not first)
+                                    skip_first=step == 1 and not first, prepared=self._prepared)
             if step == 1:
                 yield tr
             else:

@@ -1,15 +1,17 @@
 """The smoother's store on disk: the forward filter's per-epoch history in chunk files.
 
-A store folder holds ``store.json`` (format, number of epochs and states, chunk list and the
-run facts the smoother needs) and, per chunk, one ``.npy`` file per field
-(``c00000_Phi.npy`` ...; fields of :mod:`insproc.estimation.history`).  :class:`DiskStore`
+A store folder holds ``store.json`` (format, number of epochs and states, epochs and
+updated epochs per chunk, and the run facts the smoother needs) and, per chunk, one ``.npy``
+file per field (``c00000_Phi.npy`` ...; fields of :mod:`insproc.estimation.history`;
+``P_post`` has rows for the updated epochs only).  :class:`DiskStore`
 keeps chunks in memory until they exceed ``spill_bytes`` and then writes every chunk to disk,
 so a short run never touches the disk (64 MB: about 20 min of a 15-state run at 10 Hz filter epochs) and a long one holds a chunk or two at a time.
 
 Reading a stored folder (:func:`open_store`) treats it as untrusted: the JSON is checked
 field by field, every ``.npy`` header is read and compared with the declared shapes and the
 file size before any array is loaded (no pickles), so a forged header cannot make it
-allocate more than the file holds.
+allocate more than the file holds.  The matrices are read back into buffers that are reused
+from chunk to chunk (no fresh memory per chunk).
 """
 
 from __future__ import annotations
@@ -22,18 +24,19 @@ from pathlib import Path
 import numpy as np
 
 from insproc.errors import DataError
-from insproc.estimation.history import HEAVY_FIELDS, LIGHT_FIELDS, NOMINAL_SIZE
+from insproc.estimation.history import HEAVY_FIELDS, LIGHT_FIELDS, NOMINAL_SIZE, check_chunk
 
 __all__ = ["DiskStore", "open_store", "STORE_FORMAT"]
 
-STORE_FORMAT = "insproc-rts-store-1"
+STORE_FORMAT = "insproc-rts-store-2"
 _DTYPES = {"time": "<f8", "index": "<i8", "nominal": "<f8", "dx": "<f8", "updated": "|b1",
            "Phi": "<f8", "P_prior": "<f8", "P_post": "<f8"}
 
 
-def _shape(name: str, m: int, n: int) -> tuple[int, ...]:
+def _shape(name: str, m: int, n: int, u: int) -> tuple[int, ...]:
+    """Shape of field ``name`` in a chunk of m epochs, u of them updated, n states."""
     return {"time": (m,), "index": (m,), "nominal": (m, NOMINAL_SIZE), "dx": (m, n),
-            "updated": (m,)}.get(name, (m, n, n))
+            "updated": (m,), "P_post": (u, n, n)}.get(name, (m, n, n))
 
 
 class DiskStore:
@@ -54,15 +57,18 @@ class DiskStore:
         self.n_epochs = 0
         self.n_states = 0
         self._sizes: list[int] = []
+        self._updates: list[int] = []
         self._memory: dict[int, dict] = {}
         self._held = 0
         self._on_disk = False
 
     def append(self, chunk: dict) -> None:
+        check_chunk(chunk)
         k = len(self._sizes)
         m = len(chunk["time"])
         self.n_states = chunk["dx"].shape[1]
         self._sizes.append(m)
+        self._updates.append(int(np.count_nonzero(chunk["updated"])))
         self.n_epochs += m
         c = {name: np.array(chunk[name], dtype=_DTYPES[name]) for name in LIGHT_FIELDS + HEAVY_FIELDS}
         if not self._on_disk:
@@ -86,26 +92,44 @@ class DiskStore:
             np.save(self.folder / f"c{k:05d}_{name}.npy", a, allow_pickle=False)
 
     def light(self) -> dict:
-        return {name: np.concatenate([self._chunk(k, (name,))[name] for k in range(len(self._sizes))])
-                for name in LIGHT_FIELDS}
+        out = {name: [] for name in LIGHT_FIELDS}
+        for k in range(len(self._sizes)):
+            c = self._chunk(k, LIGHT_FIELDS)
+            if int(np.count_nonzero(c["updated"])) != self._updates[k]:
+                raise DataError(f"chunk {k} has {np.count_nonzero(c['updated'])} updated epochs, "
+                                f"the store declares {self._updates[k]}", source=str(self.folder))
+            for name in LIGHT_FIELDS:
+                out[name].append(c[name])
+        return {name: np.concatenate(parts) for name, parts in out.items()}
 
     def reversed_chunks(self):
+        """The matrices chunk by chunk, last first.  Chunks read from disk land in buffers
+        reused for the next chunk: use each before asking for the next."""
+        buffers: dict = {}
         for k in range(len(self._sizes) - 1, -1, -1):
-            yield self._chunk(k, HEAVY_FIELDS)
+            yield self._chunk(k, HEAVY_FIELDS, buffers)
 
-    def _chunk(self, k: int, names) -> dict:
+    def _chunk(self, k: int, names, buffers: dict | None = None) -> dict:
         if k in self._memory:
             return {name: self._memory[k][name] for name in names}
-        m = self._sizes[k]
-        return {name: _load(self.folder / f"c{k:05d}_{name}.npy", _shape(name, m, self.n_states),
-                            _DTYPES[name]) for name in names}
+        m, u, n = self._sizes[k], self._updates[k], self.n_states
+        out = {}
+        for name in names:
+            shape = _shape(name, m, n, u)
+            buf = None
+            if buffers is not None:
+                buf = buffers.get(name)
+                if buf is None or buf.shape[0] < shape[0]:
+                    buf = buffers[name] = np.empty((max(self._sizes),) + shape[1:], _DTYPES[name])
+            out[name] = _load(self.folder / f"c{k:05d}_{name}.npy", shape, _DTYPES[name], buf)
+        return out
 
     def save(self) -> Path:
         """Write everything (and store.json) to the folder, for ``insproc smooth`` later."""
         if not self._on_disk:
             self._spill()
         record = {"format": STORE_FORMAT, "epochs": self.n_epochs, "states": self.n_states,
-                  "chunks": self._sizes, "meta": self.meta}
+                  "chunks": self._sizes, "updates": self._updates, "meta": self.meta}
         tmp = self.folder / ".store.json.tmp"
         tmp.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
         os.replace(tmp, self.folder / "store.json")
@@ -121,8 +145,12 @@ class DiskStore:
         self._memory.clear()
 
 
-def _load(path: Path, shape: tuple[int, ...], dtype: str) -> np.ndarray:
-    """Load one .npy after checking its header against the expected shape and dtype."""
+def _load(path: Path, shape: tuple[int, ...], dtype: str, out: np.ndarray | None = None) -> np.ndarray:
+    """Load one .npy after checking its header against the expected shape and dtype.
+
+    With ``out`` (C-contiguous, at least ``shape[0]`` rows of the same trailing shape and
+    dtype) the data are read into its first rows, which are returned.
+    """
     try:
         with open(path, "rb") as fh:
             version = np.lib.format.read_magic(fh)
@@ -139,7 +167,12 @@ def _load(path: Path, shape: tuple[int, ...], dtype: str) -> np.ndarray:
             need = int(np.prod(shape)) * np.dtype(dtype).itemsize
             if os.fstat(fh.fileno()).st_size - fh.tell() != need:
                 raise DataError("file size does not match its header", source=str(path))
-            a = np.fromfile(fh, dtype=dtype, count=int(np.prod(shape)))
+            if out is None:
+                a = np.fromfile(fh, dtype=dtype, count=int(np.prod(shape)))
+            else:
+                a = out[:shape[0]]
+                if need and fh.readinto(memoryview(a).cast("B")) != need:
+                    raise DataError("file shorter than its header says", source=str(path))
     except FileNotFoundError:
         raise DataError("store chunk missing", source=str(path)) from None
     except ValueError as exc:
@@ -165,10 +198,15 @@ def open_store(folder: str | Path) -> DiskStore:
     if not (isinstance(n, int) and 15 <= n <= 200 and isinstance(chunks, list) and chunks
             and all(isinstance(m, int) and m > 0 for m in chunks) and N == sum(chunks)):
         raise DataError("inconsistent store description (states, epochs, chunks)", source=str(path))
+    updates = record.get("updates")
+    if not (isinstance(updates, list) and len(updates) == len(chunks)
+            and all(isinstance(u, int) and 0 <= u <= m for u, m in zip(updates, chunks))):
+        raise DataError("inconsistent store description (updated epochs per chunk)", source=str(path))
     if not isinstance(record.get("meta"), dict):
         raise DataError("store description has no meta", source=str(path))
     store = DiskStore(folder)
     store._sizes = list(chunks)
+    store._updates = list(updates)
     store.n_epochs, store.n_states = N, n
     store.meta = record["meta"]
     store._on_disk = True

@@ -350,7 +350,8 @@ def _run_filter(config, imu, init, init_record, gnss, mag, every, out_rate, timi
         t2 = _time.perf_counter()
         epochs, traj, smoother_stats, forward = smooth_run(
             store, imu, settings.layout, coning_sculling=settings.coning_sculling,
-            hold_height=settings.hold_height, every=every, forward_epochs=res.epochs)
+            hold_height=settings.hold_height, every=every, forward_epochs=res.epochs,
+            increments=res.increments)
         timings["smoother_s"] = _time.perf_counter() - t2
     elif every > 1:
         traj = traj.take(slice(0, None, every))
@@ -396,14 +397,15 @@ def _run_filter(config, imu, init, init_record, gnss, mag, every, out_rate, timi
 
 
 def smooth_run(store, imu: ImuData, layout, *, coning_sculling: bool, hold_height: bool,
-               every: int = 1, forward_epochs: dict | None = None):
+               every: int = 1, forward_epochs: dict | None = None, increments=None):
     """RTS backward pass over a filled store; the trajectories it gives are made on demand.
 
     ``imu`` is the record the forward filter ran on (the same window).  Returns the smoothed
     epochs (keys of ForwardResult.epochs), the smoothed trajectory and stats, and, with
     ``forward_epochs`` (the forward filter's epochs, for its sigmas), the forward trajectory
     re-created from the store.  Both trajectories are estimation.smoother.RenderedTrajectory:
-    written chunk by chunk, so memory does not grow with the log.
+    written chunk by chunk, so memory does not grow with the log.  ``increments``: those of
+    the forward pass (ForwardResult.increments), computed here when None.
     """
     from insproc.estimation import smoother
     from insproc.nav.increments import compute_increments
@@ -414,7 +416,9 @@ def smooth_run(store, imu: ImuData, layout, *, coning_sculling: bool, hold_heigh
     if ep.index[-1] != len(imu) - 1:
         raise DataError(f"the store's epochs end at IMU sample {ep.index[-1]}, the IMU record "
                         f"has {len(imu)} samples", source=imu.source)
-    inc = compute_increments(imu, coning_sculling=coning_sculling)
+    inc = increments
+    if inc is None or len(inc) != len(imu) - 1:
+        inc = compute_increments(imu, coning_sculling=coning_sculling)
     traj = smoother.RenderedTrajectory(imu.time, inc, ep, layout, hold_height=hold_height,
                                        every=every)
     forward = None

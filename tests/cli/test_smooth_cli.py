@@ -77,6 +77,8 @@ def _copy_run(src: Path, dst: Path) -> Path:
     ("header", "the store declares"),
     ("truncate", "file size does not match"),
     ("missing", "store chunk missing"),
+    ("updates", "updated epochs per chunk"),
+    ("flags", "updated epochs, the store declares"),
 ])
 def test_damaged_store_is_one_line_exit_2(stored_run, tmp_path, cli_runner, damage, message):
     run = _copy_run(stored_run[0], tmp_path / "run")
@@ -96,6 +98,12 @@ def test_damaged_store_is_one_line_exit_2(stored_run, tmp_path, cli_runner, dama
         p.write_bytes(p.read_bytes()[:-8])
     elif damage == "missing":
         (store / "c00000_dx.npy").unlink()
+    elif damage == "updates":
+        (store / "store.json").write_text(json.dumps({**meta, "updates": [m + 1 for m in meta["chunks"]]}))
+    elif damage == "flags":
+        # flags that no longer match the P(+) rows stored
+        p = store / "c00000_updated.npy"
+        np.save(p, ~np.load(p))
     r = invoke(cli_runner, ["smooth", str(run), "-o", str(tmp_path / "o")])
     assert r.exit_code == 2
     assert message in r.output and len(r.output.strip().splitlines()) == 1

@@ -50,7 +50,9 @@ def closed_loop_cv(N, dt, q, r, gap, rng, chunk):
                         ("P_post", P)):
             rows[name].append(v)
         if len(rows["time"]) == chunk or k == N - 1:
-            store.append({name: np.array(v) for name, v in rows.items()})
+            chunk = {name: np.array(v) for name, v in rows.items()}
+            chunk["P_post"] = chunk["P_post"][chunk["updated"]]   # P(+) of updated epochs only
+            store.append(chunk)
             rows = {name: [] for name in rows}
     return store, nominal, (Phi, Q, H, r, x0, P0, y, has)
 
@@ -105,3 +107,65 @@ def test_trajectory_take_and_concatenate_with_extras():
     assert np.array_equal(mask.extra["a"], [0.0, 3.0, 6.0, 9.0])
     back = Trajectory.concatenate([t.take(slice(0, 4)), t.take(slice(4, None))])
     assert np.array_equal(back.h_b, t.h_b) and np.array_equal(back.extra["a"], t.extra["a"])
+
+
+def _reference_recursion(Phi, P_prior, P_post_full, dx):
+    """The closed-loop RTS recursion written out with numpy, last epoch first."""
+    m, n = dx.shape
+    ds, Ps = np.zeros((m, n)), np.zeros((m, n, n))
+    Ps[-1] = P_post_full[-1]
+    for r in range(m - 2, -1, -1):
+        A = P_post_full[r] @ Phi[r + 1].T @ np.linalg.inv(P_prior[r + 1])
+        ds[r] = A @ (ds[r + 1] + dx[r + 1])
+        Ps[r] = P_post_full[r] + A @ (Ps[r + 1] - P_prior[r + 1]) @ A.T
+    return ds, Ps
+
+
+def _random_spd(rng, n, scales):
+    G = rng.normal(size=(n, n))
+    return np.diag(scales) @ (G @ G.T + n * np.eye(n)) @ np.diag(scales)
+
+
+@pytest.mark.parametrize("indefinite", [False, True])
+def test_backward_kernel_matches_the_written_out_recursion(indefinite):
+    """Cholesky path and its LU fallback (a P(-) that rounding left indefinite)."""
+    from insproc.estimation.smoother import rts_backward_chunk
+
+    rng = np.random.default_rng(11)
+    m, n = 6, 7
+    scales = 10.0 ** rng.uniform(-7, 1, n)          # states of very different magnitudes
+    # well conditioned in units of each state's size, sparse rows (as the INS model's)
+    Phi = np.array([np.eye(n) + np.diag(scales) @ np.triu(rng.normal(0, 0.1, (n, n))
+                    * (rng.random((n, n)) < 0.4)) @ np.diag(1.0 / scales) for _ in range(m)])
+    P_post = np.array([_random_spd(rng, n, scales) for _ in range(m)])
+    updated = np.array([True, False, True, True, False, True])
+    P_prior = np.array([Phi[r] @ P_post[r - 1] @ Phi[r].T + 0.1 * _random_spd(rng, n, scales)
+                        if r else P_post[0] for r in range(m)])
+    P_post[~updated] = P_prior[~updated]
+    if indefinite:
+        # an a-priori covariance with a (tiny) negative eigenvalue: not positive definite
+        w, V = np.linalg.eigh(P_prior[3])
+        w[0] = -1e-3 * abs(w[0])
+        P_prior[3] = (V * w) @ V.T
+    dx = rng.normal(size=(m, n)) * scales * updated[:, None]
+    ref_ds, ref_Ps = _reference_recursion(Phi, P_prior, P_post, dx)
+    out_ds, out_diag, out_att = np.zeros((m, n)), np.zeros((m, n)), np.zeros((m, 3, 3))
+    carry = [np.zeros(n), np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n)), np.zeros(n)]
+    rts_backward_chunk(Phi, P_prior, np.ascontiguousarray(P_post[updated]), updated, dx, False,
+                       *carry, out_ds, out_diag, out_att)
+    np.testing.assert_allclose(out_ds, ref_ds, rtol=1e-8, atol=1e-12 * scales.max())
+    np.testing.assert_allclose(out_diag, np.einsum("kii->ki", ref_Ps), rtol=1e-8)
+    np.testing.assert_allclose(out_att, ref_Ps[:, :3, :3], rtol=1e-8, atol=1e-10 * scales[:3].max() ** 2)
+
+
+def test_interp_columns_equals_numpy_interp():
+    from insproc.estimation.smoother import interp_columns
+
+    rng = np.random.default_rng(3)
+    te = np.cumsum(rng.uniform(0.05, 0.2, 40))
+    values = rng.normal(size=(40, 4))
+    t = np.sort(np.r_[rng.uniform(te[0] - 1, te[-1] + 1, 500), te])
+    out = np.empty((t.size, 4))
+    interp_columns(t, te, values, out)
+    ref = np.column_stack([np.interp(t, te, values[:, i]) for i in range(4)])
+    np.testing.assert_array_equal(out, ref)
