@@ -35,9 +35,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from insproc import earth
+from insproc.attitude import dcm_to_euler, euler_to_dcm
+from insproc.nav.mechanization import ned_kernel
 
 __all__ = ["level", "gyrocompass", "predict_gyrocompass_sigma", "predict_level_sigma",
-           "heading_from_track", "CoarseAlignment", "coarse_align",
+           "heading_from_track", "level_in_motion", "carry_heading_back", "CoarseAlignment",
+           "coarse_align",
            "apply_mag_calibration", "levelled_field", "magnetic_heading", "field_intensity_and_dip",
            "check_mag_field", "predict_mag_heading_sigma", "MagHeading", "mag_heading_align"]
 
@@ -94,6 +97,102 @@ def heading_from_track(v_eb_n: np.ndarray, min_speed: float = 5.0) -> tuple[floa
         return None
     k = int(idx[0])
     return float(np.arctan2(v[k, 1], v[k, 0])), k
+
+
+def level_in_motion(f_ib_b_mean: np.ndarray, a_eb_n_mean: np.ndarray, yaw: float,
+                    g: float, pitch_hint: float = 0.0) -> tuple[float, float]:
+    """Roll and pitch [rad] while moving: eq. 58 with the vehicle's acceleration removed.
+
+    In motion the accelerometers measure ``f_ib_b = C_n_b (a_eb_n - g_b_n)`` (Coriolis and
+    transport terms neglected, below 1 mm/s^2 at road speeds), so with the acceleration
+    ``a_eb_n`` from the GNSS velocities and the heading from the GNSS track the two tilt
+    angles are those that rotate ``f_n = a_eb_n - g_b_n`` into the measured ``f_ib_b``.  With
+    ``C_n_b = C1(roll) C2(pitch) C3(yaw)`` (Groves eq. 2.22) and ``h = C3(yaw) f_n``:
+    ``f_x = h_1 cos(pitch) - h_3 sin(pitch)`` gives the pitch (of the two roots, the one
+    nearer ``pitch_hint``) and the remaining rotation about x the roll.  With ``a_eb_n = 0``
+    it is eq. 58.
+
+    Parameters
+    ----------
+    f_ib_b_mean : (3,) mean specific force over the window [m/s^2], body FRD
+    a_eb_n_mean : (3,) mean acceleration over the same window [m/s^2], NED
+    yaw : heading [rad]
+    g : gravity magnitude [m/s^2]
+    pitch_hint : float
+        Picks between the two pitch roots [rad].
+    """
+    f = np.asarray(f_ib_b_mean, dtype=float)
+    f_n = np.asarray(a_eb_n_mean, dtype=float) - np.array([0.0, 0.0, g])
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    h1, h2, h3 = cy * f_n[0] + sy * f_n[1], -sy * f_n[0] + cy * f_n[1], f_n[2]
+    R = np.hypot(h1, h3)
+    beta = np.arctan2(h3, h1)
+    c = float(np.clip(f[0] / R, -1.0, 1.0))
+    roots = (np.arccos(c) - beta, -np.arccos(c) - beta)
+    pitch = min(roots, key=lambda th: abs(np.angle(np.exp(1j * (th - pitch_hint)))))
+    pitch = float(np.angle(np.exp(1j * pitch)))
+    u = h1 * np.sin(pitch) + h3 * np.cos(pitch)
+    roll = float(np.arctan2(u * f[1] - h2 * f[2], h2 * f[1] + u * f[2]))
+    return roll, pitch
+
+
+def carry_heading_back(dt: np.ndarray, alpha_ib_b: np.ndarray, upsilon_ib_b: np.ndarray,
+                       sample_time: np.ndarray, roll: float, pitch: float, L_b: float,
+                       lambda_b: float, h_b: float, omega_ib_b_static: np.ndarray,
+                       track_time: np.ndarray, track_course: np.ndarray,
+                       iterations: int = 3) -> tuple[float, np.ndarray]:
+    """Heading at the start of a record from GNSS track headings later in it.
+
+    A log that starts at rest can be levelled but, with gyros too poor to gyrocompass and no
+    magnetometer, not headed; the GNSS track gives the heading only once the vehicle moves.
+    The gyros carry that heading back to the start: the attitude is integrated (NED strapdown,
+    eqs. 35-44) from the start with the levelled roll and pitch and a trial heading psi_0,
+    the gyro biases removed as measured at rest (the mean rate less the Earth rate resolved
+    with the trial attitude), and each track course ``chi_j`` at ``t_j`` then says
+    ``psi_0 + (chi_j - psi(t_j))``.  The circular mean over the track epochs is the next
+    trial; a few iterations settle the Earth-rate part, which depends on psi_0.
+
+    Parameters
+    ----------
+    dt, alpha_ib_b, upsilon_ib_b : increments of the record from its start (nav.increments)
+    sample_time : (n + 1,) times of the samples [s]
+    roll, pitch : levelled attitude at the start [rad]
+    L_b, lambda_b, h_b : position [rad, rad, m]
+    omega_ib_b_static : (m, 3) angular rates over the stationary start [rad/s]
+    track_time, track_course : (k,) GNSS epochs inside the record and their course [rad]
+    iterations : int
+
+    Returns
+    -------
+    yaw : float
+        Heading at the start [rad].
+    residuals : (k,) ndarray
+        Course minus carried heading at each track epoch with the final yaw [rad] (their
+        spread measures how well the gyros and the track agree).
+    """
+    track_time = np.asarray(track_time, dtype=float)
+    track_course = np.asarray(track_course, dtype=float)
+    j = np.clip(np.searchsorted(sample_time, track_time), 1, sample_time.size - 1)
+    j -= (track_time - sample_time[j - 1]) < (sample_time[j] - track_time)
+    m = int(j.max())
+    w_static = np.mean(np.asarray(omega_ib_b_static, dtype=float), axis=0)
+    w_ie_n = earth.earth_rate_ned(L_b)
+    z3, z33 = np.zeros(3), np.zeros((3, 3))
+    yaw = float(np.arctan2(np.mean(np.sin(track_course)), np.mean(np.cos(track_course))))
+    res = np.zeros(track_time.size)
+    for _ in range(max(1, int(iterations))):
+        C0 = euler_to_dcm(np.array([roll, pitch, yaw]))
+        b_g = w_static - C0.T @ w_ie_n
+        pos, vel, C = np.array([L_b, lambda_b, h_b]), np.zeros(3), C0.copy()
+        o_pos, o_vel, o_C = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3, 3))
+        ned_kernel(dt[:m], alpha_ib_b[:m], upsilon_ib_b[:m], pos, vel, C, o_pos, o_vel, o_C,
+                   True, 0, z3, b_g, z33, z33, z33)
+        psi = dcm_to_euler(o_C[j - 1])[:, 2]
+        d = np.angle(np.exp(1j * (track_course - psi)))
+        shift = float(np.arctan2(np.mean(np.sin(d)), np.mean(np.cos(d))))
+        yaw = float(np.angle(np.exp(1j * (yaw + shift))))
+        res = np.angle(np.exp(1j * (d - shift)))
+    return yaw, res
 
 
 @dataclass

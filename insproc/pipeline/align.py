@@ -3,9 +3,12 @@
 Stationary window at the start of the log (the stationary detector), levelling over it,
 gyrocompassing when the IMU's gyros are good enough at this latitude (else the reason is
 recorded), then, with a magnetometer log, the magnetic heading over the same window
-(Groves 2015 eqs. 62-63), and otherwise the heading from the GNSS track (the course of the
-first GNSS velocity above a speed threshold; for a land vehicle without sideslip the heading).
-Fine alignment is not part of this yet.
+(Groves 2015 eqs. 62-63), and otherwise the heading from the GNSS track: the course of the
+GNSS velocities above a speed threshold (for a land vehicle without sideslip the heading),
+carried back to the start of the log by the attitude the gyros integrate from the levelled
+start, so that the run still starts at rest and uses the stationary period.  A log that does
+not start at rest is aligned in motion: heading from the first track epoch, roll and pitch
+from the specific force less the acceleration the GNSS velocities show; the run starts there.
 
 Magnetic heading
     The samples of the stationary window are calibrated with ``mag.hard_iron`` and
@@ -32,14 +35,25 @@ import numpy as np
 from insproc import geomagnetic
 from insproc.errors import AlignmentError, ConfigError
 from insproc.estimation.detectors import stationary_mask
-from insproc.nav.alignment import MagHeading, coarse_align, heading_from_track, mag_heading_align
+from insproc.nav.alignment import MagHeading, coarse_align, mag_heading_align
 from insproc.pipeline.config import RunConfig
 from insproc.timeseries import GnssData, ImuData, MagData
 
 __all__ = ["align", "stationary_samples", "declination_for"]
 
 MIN_STATIC_S = 5.0
+#: Lowest GNSS speed whose course is taken as the heading [m/s].
 TRACK_MIN_SPEED = 5.0
+#: Track epochs used after the first one, for the heading carried back to the start [s].
+TRACK_WINDOW_S = 10.0
+#: Longest time a track heading is carried back to a stationary start by the gyros [s].
+MAX_CARRY_S = 600.0
+#: Heading sigma for the vehicle's sideslip and the IMU's mounting about the vertical [rad].
+TRACK_SIDESLIP_SIGMA = np.radians(1.0)
+#: GNSS epochs spanned by the in-motion levelling (centred on the track epoch) [s].
+MOTION_LEVEL_WINDOW_S = 2.0
+#: Roll/pitch sigma for body motion inside the in-motion levelling window [rad].
+MOTION_TILT_SIGMA = np.radians(0.5)
 #: Fewest magnetometer samples in the stationary window for a magnetic heading.
 MIN_MAG_SAMPLES = 5
 #: Date of the WMM for the anomaly test when time.date is not given [decimal year].
@@ -188,6 +202,146 @@ def _mag_heading(config: RunConfig, imu: ImuData, gnss: GnssData | None, mag: Ma
     return rec, res, notes
 
 
+def _track_epochs(gnss: GnssData | None, imu: ImuData) -> tuple[np.ndarray, np.ndarray] | None:
+    """Indices into ``gnss`` and speeds of the track epochs used for the heading.
+
+    The first GNSS velocity inside the IMU record at or above TRACK_MIN_SPEED and the ones
+    after it within TRACK_WINDOW_S that are also above it.  None when there is none.
+    """
+    if gnss is None or gnss.v_ea_n is None or not len(gnss):
+        return None
+    v = gnss.v_ea_n
+    speed = np.hypot(v[:, 0], v[:, 1])
+    ok = np.isfinite(speed) & (speed >= TRACK_MIN_SPEED) & (gnss.time > imu.time[0]) & \
+        (gnss.time < imu.time[-1])
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return None
+    idx = idx[gnss.time[idx] <= gnss.time[idx[0]] + TRACK_WINDOW_S]
+    return idx, speed[idx]
+
+
+def _velocity_sigma(gnss: GnssData, idx: np.ndarray) -> np.ndarray:
+    """Horizontal GNSS velocity 1-sigma at the epochs ``idx`` [m/s] (0.1 m/s when not given)."""
+    if gnss.sigma_v_n is None:
+        return np.full(idx.size, 0.1)
+    sv = np.hypot(gnss.sigma_v_n[idx, 0], gnss.sigma_v_n[idx, 1])
+    return np.where(np.isfinite(sv), sv, 0.1)
+
+
+def _track_heading_at_start(config: RunConfig, imu: ImuData, gnss: GnssData, spec, L_b: float,
+                            roll: float, pitch: float, static: slice, idx: np.ndarray,
+                            speed: np.ndarray) -> tuple[float, float, str, list[str]]:
+    """Heading at the start of the log from the GNSS track, carried back by the gyros.
+
+    Returns yaw [rad], its predicted 1-sigma [rad], the method line and notes.  The sigma
+    combines the track (velocity noise across the speed, averaged over the epochs, and a
+    fixed TRACK_SIDESLIP_SIGMA for sideslip and mounting that does not average out), the
+    vertical gyro bias left after averaging at rest (sqrt(S_g / T)) over the time carried,
+    and the gyro scale factor over the angle turned.
+    """
+    from insproc.nav.alignment import carry_heading_back
+    from insproc.nav.increments import compute_increments
+
+    v = gnss.v_ea_n[idx]
+    course = np.arctan2(v[:, 1], v[:, 0])
+    t_track = gnss.time[idx]
+    last = int(np.searchsorted(imu.time, t_track[-1])) + 2
+    piece = imu.take(slice(0, min(last, len(imu))))
+    inc = compute_increments(piece, coning_sculling=config.coning_sculling)
+    _, w_b = imu.as_rates()
+    pos = _wmm_position(config, imu, gnss)
+    lam, h = pos if pos is not None else (0.0, 0.0)
+    yaw, res = carry_heading_back(inc.dt, inc.alpha_ib_b, inc.upsilon_ib_b, piece.time, roll,
+                                  pitch, L_b, lam, h, w_b[static], t_track, course)
+    T_static = float(imu.time[static.stop - 1] - imu.time[0])
+    carried = float(np.mean(t_track) - imu.time[0])
+    # angle turned: |heading change| summed over blocks of about a second (noise averages out)
+    dpsi = (w_b[: len(piece) - 1, 2] - np.mean(w_b[static, 2])) * inc.dt
+    per_s = max(1, int(round(1.0 / max(float(np.median(inc.dt)), 1e-6))))
+    edges = np.arange(0, dpsi.size, per_s)
+    turned = float(np.sum(np.abs(np.add.reduceat(dpsi, edges)))) if dpsi.size else 0.0
+    s_track = float(np.sqrt(np.mean((_velocity_sigma(gnss, idx) / speed) ** 2) / idx.size))
+    s_spread = float(np.std(res) / np.sqrt(idx.size)) if idx.size > 1 else 0.0
+    s_bias = float(np.sqrt(np.max(spec.gyro_noise_psd) / max(T_static, 1e-3))) * carried
+    s_scale = float(np.max(spec.gyro_scale_sd)) * turned
+    sigma = float(np.sqrt(s_track**2 + s_spread**2 + TRACK_SIDESLIP_SIGMA**2 + s_bias**2 + s_scale**2))
+    method = (f"heading from the GNSS track ({idx.size} epochs from t = {t_track[0]:.3f} s), "
+              f"carried back {carried:.1f} s to the start by the gyros")
+    notes = [f"track heading: the course of the GNSS velocities at or above {TRACK_MIN_SPEED:g} m/s "
+             f"over {t_track[-1] - t_track[0]:.1f} s, each carried back to the start by the "
+             f"attitude integrated from the levelled start (gyro biases as measured at rest); "
+             f"spread {np.degrees(np.std(res)):.2f} deg; sigma parts [deg]: track "
+             f"{np.degrees(s_track):.2f}, sideslip/mounting {np.degrees(TRACK_SIDESLIP_SIGMA):.2f}, "
+             f"gyro bias over {carried:.0f} s {np.degrees(s_bias):.2f}, gyro scale factor over "
+             f"{np.degrees(turned):.0f} deg turned {np.degrees(s_scale):.2f}"]
+    return yaw, sigma, method, notes
+
+
+def _align_in_motion(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: float,
+                     f_b: np.ndarray, why: str) -> dict:
+    """In-motion alignment of a log that does not start at rest (a land vehicle driving).
+
+    Heading from the GNSS track at the first epoch above TRACK_MIN_SPEED; roll and pitch from
+    the specific force over MOTION_LEVEL_WINDOW_S around it less the acceleration that the
+    GNSS velocities show (nav.alignment.level_in_motion).  The run starts at that epoch.
+    """
+    from insproc import earth
+    from insproc.nav.alignment import level_in_motion
+
+    track = _track_epochs(gnss, imu)
+    if track is None:
+        raise AlignmentError(
+            f"{why}, and there is no GNSS velocity at or above {TRACK_MIN_SPEED:g} m/s for an "
+            "in-motion alignment", source=imu.source,
+            hint="give init.attitude, or start the log with the vehicle still")
+    j = int(track[0][0])
+    v, tg = gnss.v_ea_n, gnss.time
+    t_j = float(tg[j])
+    yaw = float(np.arctan2(v[j, 1], v[j, 0]))
+    a, b = max(j - 1, 0), min(j + 1, len(gnss) - 1)
+    while a > 0 and tg[j] - tg[a] < 0.5 * MOTION_LEVEL_WINDOW_S:
+        a -= 1
+    while b < len(gnss) - 1 and tg[b] - tg[j] < 0.5 * MOTION_LEVEL_WINDOW_S:
+        b += 1
+    if b == a or not np.all(np.isfinite(v[[a, b]])):
+        raise AlignmentError("in-motion alignment needs two GNSS velocities around "
+                             f"t = {t_j:.3f} s", source=gnss.source, hint="give init.attitude")
+    a_n = (v[b] - v[a]) / (tg[b] - tg[a])
+    sel = (imu.time >= tg[a]) & (imu.time <= tg[b])
+    if np.count_nonzero(sel) < 2:
+        raise AlignmentError(f"no IMU samples between the GNSS epochs {tg[a]:.3f} and {tg[b]:.3f} s",
+                             source=imu.source, hint="give init.attitude")
+    g = float(earth.gravity_ned(L_b, float(gnss.h_a[j]))[2])
+    roll, pitch = level_in_motion(np.mean(f_b[sel], axis=0), a_n, yaw, g)
+    sv = _velocity_sigma(gnss, np.array([a, b]))
+    s_acc = float(np.hypot(*sv) / (tg[b] - tg[a]))
+    tilt = float(np.sqrt((float(np.max(spec.accel_bias_sd)) ** 2 + s_acc**2) / g**2
+                         + MOTION_TILT_SIGMA**2))
+    s_yaw = float(np.hypot(_velocity_sigma(gnss, np.array([j]))[0] / np.hypot(*v[j, :2]),
+                           TRACK_SIDESLIP_SIGMA))
+    return {
+        "method": [f"in-motion levelling (eq. 58 with the GNSS acceleration removed, "
+                   f"{tg[a]:.3f} .. {tg[b]:.3f} s)",
+                   f"heading from the GNSS track at t = {t_j:.3f} s"],
+        "window": [float(tg[a]), float(tg[b])],
+        "roll_deg": float(np.degrees(roll)),
+        "pitch_deg": float(np.degrees(pitch)),
+        "yaw_deg": float(np.degrees(yaw)),
+        "attitude_time": t_j,
+        "yaw_time": t_j,
+        "sigma_roll_deg": float(np.degrees(tilt)),
+        "sigma_pitch_deg": float(np.degrees(tilt)),
+        "sigma_yaw_deg": float(np.degrees(s_yaw)),
+        "latitude_deg": float(np.degrees(L_b)),
+        "notes": [why + ": aligned in motion",
+                  f"roll and pitch from the mean specific force less the mean GNSS acceleration "
+                  f"({', '.join(f'{x:.3f}' for x in a_n)} m/s^2 NED); their sigma includes "
+                  f"{np.degrees(MOTION_TILT_SIGMA):.1f} deg for body motion inside the window",
+                  "the run starts at the track epoch"],
+    }
+
+
 def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: float,
           mag: MagData | None = None) -> dict:
     """Align from the log; returns the alignment record (degrees at this edge, for JSON).
@@ -207,7 +361,8 @@ def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: flo
     Raises
     ------
     AlignmentError
-        No stationary start for levelling, or no way to get the heading.
+        No stationary start and no GNSS track for an in-motion alignment, or no way to get
+        the heading.
     ConfigError
         The WMM declination is asked for (``mag.declination_source``) without ``time.date``.
     """
@@ -215,9 +370,8 @@ def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: flo
     still = stationary_samples(config, imu)
     k = int(np.argmax(~still)) if not still.all() else len(still)
     if k < 2 or imu.time[k - 1] - imu.time[0] < MIN_STATIC_S:
-        raise AlignmentError(
-            f"the log does not start with {MIN_STATIC_S:g} s at rest, so it cannot be levelled",
-            source=imu.source, hint="give init.attitude, or start the log with the vehicle still")
+        return _align_in_motion(config, imu, gnss, spec, L_b, f_b,
+                                f"the log does not start with {MIN_STATIC_S:g} s at rest")
     sl = slice(0, k)
     res = coarse_align(imu.time[sl], f_b[sl], w_b[sl], L_b,
                        accel_bias_sd=float(np.max(spec.accel_bias_sd)),
@@ -241,22 +395,26 @@ def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: flo
         else:
             refusals.append(mag_notes[-1])
     if yaw is None:
-        track = None
-        if gnss is not None and gnss.v_ea_n is not None:
-            track = heading_from_track(np.nan_to_num(gnss.v_ea_n, nan=0.0), TRACK_MIN_SPEED)
+        track = _track_epochs(gnss, imu)
         if track is None:
             raise AlignmentError("no heading: " + "; ".join(refusals)
                                  + f"; and no GNSS velocity above {TRACK_MIN_SPEED:g} m/s",
                                  source=imu.source, hint="give init.attitude (yaw)")
-        yaw, j = track
-        sv = 0.1 if gnss.sigma_v_n is None or not np.all(np.isfinite(gnss.sigma_v_n[j])) \
-            else float(np.hypot(*gnss.sigma_v_n[j, :2]))
-        sigma_yaw = float(np.hypot(sv / np.hypot(*gnss.v_ea_n[j, :2]), np.radians(1.0)))
-        method.append(f"heading from the GNSS track at t = {gnss.time[j]:.3f} s")
-        yaw_time = float(gnss.time[j])
-        notes.append("the track heading is the course of the first GNSS velocity above "
-                     f"{TRACK_MIN_SPEED:g} m/s (1 deg added to its sigma for sideslip and mounting); "
-                     "it is the heading at yaw_time, not at the start of the log")
+        idx, speed = track
+        if gnss.time[idx[-1]] - imu.time[0] <= MAX_CARRY_S:
+            yaw, sigma_yaw, line, track_notes = _track_heading_at_start(
+                config, imu, gnss, spec, L_b, res.roll, res.pitch, sl, idx, speed)
+            method.append(line)
+            notes.extend(track_notes)
+        else:
+            j = int(idx[0])
+            yaw = float(np.arctan2(gnss.v_ea_n[j, 1], gnss.v_ea_n[j, 0]))
+            sigma_yaw = float(np.hypot(_velocity_sigma(gnss, idx[:1])[0] / speed[0],
+                                       TRACK_SIDESLIP_SIGMA))
+            method.append(f"heading from the GNSS track at t = {gnss.time[j]:.3f} s")
+            yaw_time = float(gnss.time[j])
+            notes.append(f"the first track epoch is more than {MAX_CARRY_S:g} s after the start, "
+                         "too far to carry its heading back: the run starts at it")
     return {
         "method": method,
         "window": list(res.window),

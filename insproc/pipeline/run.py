@@ -165,17 +165,8 @@ def run(
             f"{config.end if config.end is not None else 'inf'}] s "
             f"(the IMU log covers {inputs.imu.time[0]:.3f} .. {inputs.imu.time[-1]:.3f} s)",
             source=inputs.imu.source, hint="check time.start / time.end against the log's time base")
-    alignment = None
-    if config.init.euler is None and inputs.gnss is not None and len(inputs.gnss) and \
-            (config.imu_grade is not None or config["imu.errors"]):
-        config, imu, alignment = _align_from_log(config, imu, inputs.gnss, inputs.mag)
-    init, init_record = initial_state(config, imu, inputs.gnss)
-    if alignment is not None:
-        init_record["attitude"] = "alignment (" + "; ".join(alignment["method"]) + ")"
-        init_record["alignment"] = alignment
-    every, out_rate = _output_every(imu, config.output_rate)
-    timings["prepare_s"] = _time.perf_counter() - t_start
-
+    # GNSS outages (for evaluation) are removed first: neither the alignment nor the initial
+    # state may use the epochs inside them
     gnss = inputs.gnss
     outage_record = []
     if gnss is not None and config["gnss.outages"]:
@@ -185,6 +176,17 @@ def run(
             outage_record.append({"start": a, "end": b, "epochs_removed": int(inside.sum())})
             keep &= ~inside
         gnss = gnss.take(keep)
+    alignment = None
+    has_gnss = gnss is not None and len(gnss) > 0
+    if config.init.euler is None and (has_gnss or config.init.has_position) and \
+            (config.imu_grade is not None or config["imu.errors"]):
+        config, imu, alignment = _align_from_log(config, imu, gnss if has_gnss else None, inputs.mag)
+    init, init_record = initial_state(config, imu, gnss)
+    if alignment is not None:
+        init_record["attitude"] = "alignment (" + "; ".join(alignment["method"]) + ")"
+        init_record["alignment"] = alignment
+    every, out_rate = _output_every(imu, config.output_rate)
+    timings["prepare_s"] = _time.perf_counter() - t_start
     use_filter = config["filter.enabled"]
     if use_filter is None:
         use_filter = (gnss is not None and len(gnss) > 0) or config["zupt.enabled"] or \
@@ -223,13 +225,17 @@ def run(
     return RunResult(trajectory=traj, info=info, stats=stats)
 
 
-def _align_from_log(config: RunConfig, imu: ImuData, gnss: GnssData, mag: MagData | None = None):
+def _align_from_log(config: RunConfig, imu: ImuData, gnss: GnssData | None,
+                    mag: MagData | None = None):
     """Initial attitude from the log when none is configured (alignment: automatic).
 
-    Levelling over the stationary start and gyrocompassing when the gyros allow it; else the
-    heading from the GNSS track, and the run then starts at that GNSS epoch (in-motion
-    alignment: roll and pitch from the levelling, with their sigma raised to 2 deg; position
-    and velocity from that fix).
+    pipeline.align.align: levelling over the stationary start, then gyrocompassing, the
+    magnetic heading or the GNSS track heading carried back to the start; the run starts at
+    the start of the log with the initial attitude sigmas raised to the alignment's.  When
+    the heading is that of a later GNSS epoch (a log that does not start at rest, or a first
+    track epoch too late to carry back) the run starts at that epoch, with position and
+    velocity from its fix; roll and pitch levelled at the start of the log then get their
+    sigma raised to 2 deg.
     """
     from dataclasses import replace
 
@@ -242,14 +248,16 @@ def _align_from_log(config: RunConfig, imu: ImuData, gnss: GnssData, mag: MagDat
     rec = align(config, imu, gnss, imu_spec(config), L_b, mag=mag)
     euler = tuple(float(np.radians(rec[k])) for k in ("roll_deg", "pitch_deg", "yaw_deg"))
     sig = list(config["init.sigma_attitude"])
-    sig[2] = max(sig[2], float(np.radians(rec["sigma_yaw_deg"])))
+    for i, key in enumerate(("sigma_roll_deg", "sigma_pitch_deg", "sigma_yaw_deg")):
+        sig[i] = max(sig[i], float(np.radians(rec[key])))
     init = replace(config.init, euler=euler)
     if rec["yaw_time"] > float(imu.time[0]) + 1e-6:
         t_start = rec["yaw_time"]
         imu = imu.between(t_start, None)
         init = replace(init, L_b=None, lambda_b=None, h_b=None, v_eb_n=None)
-        sig[0] = max(sig[0], float(np.radians(2.0)))
-        sig[1] = max(sig[1], float(np.radians(2.0)))
+        if rec["attitude_time"] < t_start - 1e-6:
+            sig[0] = max(sig[0], float(np.radians(2.0)))
+            sig[1] = max(sig[1], float(np.radians(2.0)))
         rec["run_starts_at"] = float(imu.time[0])
     values = dict(config.values)
     values["init.sigma_attitude"] = tuple(sig)

@@ -121,7 +121,10 @@ def test_20_percent_hard_iron_uncalibrated_is_flagged_and_falls_back_to_the_trac
     assert abs(check["intensity_difference_percent"]) > check["intensity_tolerance_percent"]
     assert rec["mag_calibration"].startswith("none configured")
     assert rec["method"][-1].startswith("heading from the GNSS track")
-    assert rec["yaw_time"] > rec["window"][1]
+    # the track heading is carried back to the stationary start, and it is right there
+    assert "carried back" in rec["method"][-1] and rec["yaw_time"] == rec["window"][0]
+    e0 = dcm_to_euler(sim.truth.C_b_n[0])
+    assert abs(wrap_deg(rec["yaw_deg"] - np.degrees(e0[2]))) < 3.0 * rec["sigma_yaw_deg"]
     rejected = [n for n in rec["notes"] if n.startswith("magnetic heading rejected by the anomaly test")]
     assert len(rejected) == 1
     assert "field magnitude" in rejected[0] and "uT against the model's" in rejected[0]
