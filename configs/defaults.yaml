@@ -53,6 +53,9 @@ mag:
   intensity_tolerance: 0.05
   # alignment anomaly test: largest difference of the measured dip from the model's inclination [deg]
   dip_tolerance: 3.0
+alignment:
+  # fine alignment after the coarse one: a quasi-stationary Kalman filter with zero-velocity, zero-position and zero-angular-rate updates over the stationary start refines roll, pitch, heading and the biases
+  fine: true
 init:
   # initial latitude, longitude [deg] and height [m]; default: first GNSS fix
   position: null

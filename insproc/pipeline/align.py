@@ -54,6 +54,17 @@ TRACK_SIDESLIP_SIGMA = np.radians(1.0)
 MOTION_LEVEL_WINDOW_S = 2.0
 #: Roll/pitch sigma for body motion inside the in-motion levelling window [rad].
 MOTION_TILT_SIGMA = np.radians(0.5)
+#: Blocks in which the direction of the specific force is tested over the stationary start [s].
+STATIC_BLOCK_S = 1.0
+#: Largest turn of the specific force from its direction at rest inside the window [rad].
+STATIC_TILT_LIMIT = np.radians(0.3)
+#: GNSS speed above which the vehicle is not at rest [m/s].
+STATIC_GNSS_SPEED = 0.3
+#: Shortest stationary start the fine alignment runs over [s].
+MIN_FINE_S = 10.0
+#: The fine alignment's heading replaces the coarse one when its sigma is below this share
+#: of the coarse sigma (else the gyros did not see the Earth rate and it only adds drift).
+FINE_HEADING_GAIN = 0.8
 #: Fewest magnetometer samples in the stationary window for a magnetic heading.
 MIN_MAG_SAMPLES = 5
 #: Date of the WMM for the anomaly test when time.date is not given [decimal year].
@@ -200,6 +211,53 @@ def _mag_heading(config: RunConfig, imu: ImuData, gnss: GnssData | None, mag: Ma
         return rec, None, notes
     notes.append("magnetic field check passed: " + "; ".join(res.notes))
     return rec, res, notes
+
+
+def _trim_static(imu: ImuData, f_b: np.ndarray, k: int,
+                 gnss: GnssData | None) -> tuple[int, list[str]]:
+    """Shorten the stationary start [0, k) to where the vehicle is really at rest.
+
+    The stationary detector tests the specific force's magnitude and the angular rate, and a
+    smooth straight acceleration barely changes the magnitude (1.5 m/s^2 ahead adds 0.11
+    m/s^2 to g) while it tips the specific force by 9 deg: levelled over, it would tilt the
+    alignment.  Two tests cut the window: the direction of the specific force, in blocks of
+    STATIC_BLOCK_S, must stay within STATIC_TILT_LIMIT of the first blocks' mean; and the
+    GNSS speed must stay below STATIC_GNSS_SPEED and 5 times its sigma (the window ends
+    STATIC_BLOCK_S before the first faster epoch).
+    """
+    notes: list[str] = []
+    if k < 2:
+        return k, notes
+    t = imu.time
+    k0 = k
+    if gnss is not None and gnss.v_ea_n is not None and len(gnss):
+        speed = np.linalg.norm(np.nan_to_num(gnss.v_ea_n, nan=0.0), axis=1)
+        sv = np.full(len(gnss), 0.1) if gnss.sigma_v_n is None else \
+            np.nan_to_num(np.linalg.norm(gnss.sigma_v_n, axis=1), nan=0.1)
+        limit = np.maximum(STATIC_GNSS_SPEED, 5.0 * sv)      # not a noise peak
+        moving = np.flatnonzero((speed > limit) & (gnss.time >= t[0]) & (gnss.time < t[k - 1]))
+        if moving.size:
+            k = min(k, int(np.searchsorted(t, gnss.time[moving[0]] - STATIC_BLOCK_S)))
+            if k < k0:
+                notes.append(f"stationary start cut at {t[max(k - 1, 0)]:.3f} s: GNSS speed "
+                             f"{speed[moving[0]]:.2f} m/s at {gnss.time[moving[0]]:.3f} s")
+    dt = float(np.median(np.diff(t[:k]))) if k > 2 else 1.0
+    per = max(1, int(round(STATIC_BLOCK_S / max(dt, 1e-6))))
+    nb = k // per
+    if nb >= 3:
+        blocks = f_b[: nb * per].reshape(nb, per, 3).mean(axis=1)
+        ref = blocks[: max(2, min(5, nb // 4))].mean(axis=0)
+        u = blocks / np.linalg.norm(blocks, axis=1)[:, None]
+        ang = np.arccos(np.clip(u @ (ref / np.linalg.norm(ref)), -1.0, 1.0))
+        bad = np.flatnonzero(ang > STATIC_TILT_LIMIT)
+        if bad.size:
+            k_new = int(bad[0]) * per
+            if k_new < k:
+                notes.append(f"stationary start cut at {t[max(k_new - 1, 0)]:.3f} s: the specific "
+                             f"force turned {np.degrees(ang[bad[0]]):.2f} deg (more than "
+                             f"{np.degrees(STATIC_TILT_LIMIT):g} deg) from its direction at rest")
+                k = k_new
+    return k, notes
 
 
 def _track_epochs(gnss: GnssData | None, imu: ImuData) -> tuple[np.ndarray, np.ndarray] | None:
@@ -369,6 +427,7 @@ def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: flo
     f_b, w_b = imu.as_rates()
     still = stationary_samples(config, imu)
     k = int(np.argmax(~still)) if not still.all() else len(still)
+    k, trim_notes = _trim_static(imu, f_b, k, gnss)
     if k < 2 or imu.time[k - 1] - imu.time[0] < MIN_STATIC_S:
         return _align_in_motion(config, imu, gnss, spec, L_b, f_b,
                                 f"the log does not start with {MIN_STATIC_S:g} s at rest")
@@ -378,12 +437,12 @@ def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: flo
                        accel_noise_psd=float(np.max(spec.accel_noise_psd)),
                        gyro_bias_sd=float(np.max(spec.gyro_bias_sd)),
                        gyro_noise_psd=float(np.max(spec.gyro_noise_psd)))
-    notes = list(res.notes)
+    notes = trim_notes + list(res.notes)
     method = [res.method]
     yaw, sigma_yaw = res.yaw, res.sigma_yaw
     yaw_time = float(res.window[0])
     mag_rec: dict = {}
-    refusals = [notes[0] if notes else "gyrocompassing refused"]
+    refusals = [res.notes[0] if res.notes else "gyrocompassing refused"]
     if yaw is None and mag is not None and len(mag):
         mag_rec, mres, mag_notes = _mag_heading(config, imu, gnss, mag, res.window, res.roll,
                                                 res.pitch, res.sigma_roll, L_b)
@@ -415,7 +474,7 @@ def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: flo
             yaw_time = float(gnss.time[j])
             notes.append(f"the first track epoch is more than {MAX_CARRY_S:g} s after the start, "
                          "too far to carry its heading back: the run starts at it")
-    return {
+    rec = {
         "method": method,
         "window": list(res.window),
         "roll_deg": float(np.degrees(res.roll)),
@@ -430,3 +489,89 @@ def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: flo
         **mag_rec,
         "notes": notes,
     }
+    T = float(imu.time[k - 1] - imu.time[0])
+    if config["alignment.fine"] and yaw_time == rec["attitude_time"] and T >= MIN_FINE_S:
+        _fine_align(config, imu, gnss, spec, L_b, sl, rec)
+    elif config["alignment.fine"]:
+        notes.append("fine alignment not run: " + (
+            f"the stationary start lasts {T:.1f} s (at least {MIN_FINE_S:g} s needed)"
+            if T < MIN_FINE_S else "the heading is that of a later epoch"))
+    return rec
+
+
+def _fine_align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: float,
+                static: slice, rec: dict) -> None:
+    """Fine alignment over the stationary start (Groves 2015 sec. V; book sec. 5.6.3).
+
+    The forward error-state filter runs over the stationary samples from the coarse attitude
+    with the coarse sigmas, updated by zero velocity (eqs. 94-95), zero position (96-97) and
+    zero angular rate relative to the Earth (98-99, with the Earth rate resolved through the
+    attitude).  The velocity error that a tilt or heading error makes grow through gravity
+    and the Earth rate is what it observes: roll and pitch to the accelerometer-bias limit
+    as levelling does, the heading from the Earth rate (indirect gyrocompassing) to the limit
+    the gyro biases set, and the biases that are separable from them.  Updates ``rec`` in
+    place: the refined attitude and the sigmas of the filter's covariance, the coarse values
+    under ``coarse``, the bias estimates under ``fine_alignment``.
+    """
+    from dataclasses import replace
+
+    from insproc.attitude import dcm_to_euler, euler_to_dcm
+    from insproc.estimation.forward import run_forward
+    from insproc.estimation.states import INS15
+    from insproc.nav.mechanization import NavState
+    from insproc.pipeline.run import filter_settings
+
+    piece = imu.take(static)
+    pos = _wmm_position(config, imu, gnss)
+    lam, h = pos if pos is not None else (0.0, 0.0)
+    euler0 = np.radians([rec["roll_deg"], rec["pitch_deg"], rec["yaw_deg"]])
+    sig0 = np.radians([rec["sigma_roll_deg"], rec["sigma_pitch_deg"], rec["sigma_yaw_deg"]])
+    # the gyro biases as measured at rest (mean rate less the Earth rate through the coarse
+    # attitude) start the filter, so that its attitude does not first drift with them
+    from insproc import earth
+
+    C0 = euler_to_dcm(euler0)
+    _, w_b = piece.as_rates()
+    b_g0 = np.mean(w_b, axis=0) - C0.T @ earth.earth_rate_ned(L_b)
+    spec0 = replace(spec, gyro_bias=np.asarray(b_g0, dtype=float))
+    settings = replace(
+        filter_settings(config, spec0), layout=INS15, zupt=True, zaru=True, zero_position=True,
+        nhc=False, mag_heading=False, gnss_position=False, gnss_velocity=False,
+        zupt_max_speed=np.inf, init_sigma_euler=tuple(float(s) for s in sig0),
+        init_sigma_r_n=(0.01, 0.01, 0.01), init_sigma_v_n=(0.01, 0.01, 0.01))
+    init = NavState(float(piece.time[0]), L_b, lam, h, np.zeros(3), C0)
+    out = run_forward(piece, init, settings, stationary=np.ones(len(piece), bool))
+    ep = out.epochs
+    C_end = out.trajectory.C_b_n[-1]
+    euler = dcm_to_euler(C_end)
+    sig = np.asarray(ep["sigma_euler"][-1], dtype=float)
+    rec["coarse"] = {key: rec[key] for key in ("roll_deg", "pitch_deg", "yaw_deg", "sigma_roll_deg",
+                                               "sigma_pitch_deg", "sigma_yaw_deg")}
+    rec.update({"roll_deg": float(np.degrees(euler[0])), "pitch_deg": float(np.degrees(euler[1])),
+                "sigma_roll_deg": float(np.degrees(min(sig0[0], sig[0]))),
+                "sigma_pitch_deg": float(np.degrees(min(sig0[1], sig[1])))})
+    refined = sig[2] < FINE_HEADING_GAIN * sig0[2]
+    if refined:
+        rec.update({"yaw_deg": float(np.degrees(euler[2])), "sigma_yaw_deg": float(np.degrees(sig[2]))})
+    else:
+        rec["notes"].append(
+            f"fine alignment kept the coarse heading: its own heading sigma "
+            f"{np.degrees(sig[2]):.3g} deg is not below {FINE_HEADING_GAIN:g} x the coarse "
+            f"{np.degrees(sig0[2]):.3g} deg (the gyros cannot see the Earth rate well enough)")
+    T = float(piece.time[-1] - piece.time[0])
+    rec["fine_alignment"] = {
+        "duration_s": T,
+        "heading_refined": bool(refined),
+        "yaw_deg": float(np.degrees(euler[2])),
+        "sigma_yaw_deg": float(np.degrees(sig[2])),
+        "filter_epochs": int(ep["time"].size),
+        "accel_bias_m_s2": [float(v) for v in ep["b_a"][-1]],
+        "gyro_bias_rad_s": [float(v) for v in ep["b_g"][-1]],
+        "sigma_accel_bias_m_s2": [float(v) for v in ep["sigma_b_a"][-1]],
+        "sigma_gyro_bias_rad_s": [float(v) for v in ep["sigma_b_g"][-1]],
+        "stats": {name: {k: v for k, v in st.items() if k in ("accepted", "rejected")}
+                  for name, st in out.stats.get("measurements", {}).items()}
+        if isinstance(out.stats.get("measurements"), dict) else {},
+    }
+    rec["method"].append(f"fine alignment (quasi-stationary Kalman filter: zero velocity, zero "
+                         f"position and zero angular rate over {T:.1f} s)")

@@ -98,6 +98,7 @@ OPTIONS: tuple[Option, ...] = (
     Option("mag.declination_source", "auto", "declination of the magnetic heading: wmm (World Magnetic Model at the position and time.date), config (mag.declination), auto (wmm when time.date is given, else config)", "choice", choices=("auto", "wmm", "config")),
     Option("mag.intensity_tolerance", 0.05, "alignment anomaly test: largest relative difference of the measured field magnitude from the model's [-] (0.05 = 5 %)", "quantity", unit="1", minimum=0.0, exclusive_minimum=True),
     Option("mag.dip_tolerance", 3.0, "alignment anomaly test: largest difference of the measured dip from the model's inclination [deg]", "quantity", unit="deg", minimum=0.0, exclusive_minimum=True),
+    Option("alignment.fine", True, "fine alignment after the coarse one: a quasi-stationary Kalman filter with zero-velocity, zero-position and zero-angular-rate updates over the stationary start refines roll, pitch, heading and the biases", "bool"),
     Option("init.position", None, "initial latitude, longitude [deg] and height [m]; default: first GNSS fix", "llh"),
     Option("init.velocity", None, "initial velocity north, east, down [m/s]; default: GNSS velocity or 0", "vector", unit="m/s"),
     Option("init.attitude", None, "initial roll, pitch, yaw [deg]", "vector", unit="deg"),
@@ -257,6 +258,13 @@ def _check_bounds(opt: Option, value: float) -> None:
 
 def _convert(opt: Option, value: Any, base_dir: Path | None, parse_format=None) -> Any:
     """Validate one value and convert it to SI."""
+    try:
+        return _convert_value(opt, value, base_dir, parse_format)
+    except (OverflowError, RecursionError):
+        raise ConfigError("the value is too large or nested too deeply", source=opt.key) from None
+
+
+def _convert_value(opt: Option, value: Any, base_dir: Path | None, parse_format=None) -> Any:
     if value is None:
         return None
     key = opt.key

@@ -37,7 +37,9 @@ def test_align_aviation_gyrocompasses(cli_runner, static_logs, tmp_path):
                                 "--init-pos", "51.5,-0.13,30", "-o", str(tmp_path / "a"), "--json"])
     assert r.exit_code == 0, r.output
     rec = json.loads(r.stdout)
-    assert rec["method"] == ["levelling + gyrocompassing"]
+    assert rec["method"][0] == "levelling + gyrocompassing"
+    assert rec["method"][1].startswith("fine alignment (quasi-stationary Kalman filter")
+    assert rec["coarse"]["sigma_yaw_deg"] > 0 and "heading_refined" in rec["fine_alignment"]
     assert rec["roll_deg"] == pytest.approx(1.0, abs=0.02)
     assert rec["pitch_deg"] == pytest.approx(-2.0, abs=0.02)
     assert np.radians(abs(rec["yaw_deg"] - 37.0)) < 3e-3

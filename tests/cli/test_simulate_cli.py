@@ -134,11 +134,12 @@ def test_simulate_then_run_with_the_filter(cli_runner, tmp_path):
 
 def test_run_aligns_itself_when_no_attitude_is_given(cli_runner, tmp_path):
     """No --init-att: levelling over the stationary start, heading from the GNSS track
-    (tactical gyros cannot gyrocompass), and the run starts at that GNSS epoch."""
+    (tactical gyros cannot gyrocompass) carried back to the start, where the run starts."""
     from insproc.io.csv import read_trajectory
 
     text = SCENARIO.replace("GRADE", "tactical").replace("sigma: 0.5 m", "sigma: 0.05 m").replace(
-        ", outliers: {count: 2, magnitude: 50 m}", "").replace("speed: 5 m/s", "speed: 8 m/s")
+        ", outliers: {count: 2, magnitude: 50 m}", "").replace("speed: 5 m/s", "speed: 8 m/s").replace(
+        "stationary: {duration: 5 s}", "stationary: {duration: 12 s}")
     scen = write_scenario(tmp_path, text=text)
     sim = tmp_path / "sim"
     assert cli_runner.invoke(cli, ["simulate", str(scen), "-o", str(sim), "--quiet"]).exit_code == 0
@@ -150,7 +151,7 @@ def test_run_aligns_itself_when_no_attitude_is_given(cli_runner, tmp_path):
     record = json.loads((out / "run.json").read_text())
     init = record["info"]["initial_state"]
     assert init["attitude"].startswith("alignment (levelling; heading from the GNSS track")
-    assert init["alignment"]["run_starts_at"] > 5.0
+    assert "carried back" in init["attitude"] and "run_starts_at" not in init["alignment"]
     truth = read_trajectory(sim / "truth.csv")
     traj = read_trajectory(out / "trajectory.csv")
     k = np.searchsorted(truth.time, traj.time)

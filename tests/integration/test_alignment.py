@@ -64,3 +64,40 @@ def test_heading_from_the_gnss_track():
     psi, k = heading_from_track(v, min_speed=5.0)
     assert k == 2 and psi == pytest.approx(np.arctan2(8.0, 6.0))
     assert heading_from_track(v[:2], min_speed=5.0) is None
+
+
+@pytest.mark.parametrize("grade", ["aviation", "tactical"])
+def test_align_with_fine_alignment_on_the_static_log(grade):
+    """The whole alignment (coarse, then the quasi-stationary filter) on the 10-minute static
+    log: roll and pitch inside the accelerometer limit; aviation heading by gyrocompassing
+    within 3 mrad, kept by the fine alignment; tactical gyrocompassing refused with its
+    predicted sigma and the magnetometer used instead."""
+    from insproc.attitude import dcm_to_euler
+    from insproc.pipeline.align import align
+    from insproc.pipeline.config import resolve_config
+
+    scen, sim = _static(grade, 2)
+    cfg = resolve_config({"imu": {"grade": grade}, "init": {"position": [51.5, -0.13, 30.0]},
+                          "mag": {"declination": "1.0 deg"}})
+    rec = align(cfg, sim.imu, None, load_grade(grade), scen.L0, mag=sim.mag)
+    e = sim.record["imu"]["errors"]["errors"]
+    f_true = -sim.truth.C_b_n[0].T @ np.array([0.0, 0.0, 9.81])
+    b_a = np.array(e["b_a_m_per_s2"]) + np.array(e["M_a_dimensionless"]) @ f_true
+    limit = np.hypot(b_a[0], b_a[1]) / 9.81 + 1e-4
+    true = dcm_to_euler(sim.truth.C_b_n[0])
+    assert rec["method"][-1].startswith("fine alignment")
+    d = np.radians([rec["roll_deg"], rec["pitch_deg"], rec["yaw_deg"]]) - true
+    d[2] = np.angle(np.exp(1j * d[2]))
+    print(f"{grade}: fine roll/pitch/yaw errors {d * 1e3} mrad, limit {limit * 1e3:.3f} mrad; "
+          f"sigma yaw coarse {rec['coarse']['sigma_yaw_deg']:.4f} fine {rec['sigma_yaw_deg']:.4f} deg")
+    assert abs(d[0]) <= limit and abs(d[1]) <= limit
+    if grade == "aviation":
+        assert rec["method"][0] == "levelling + gyrocompassing"
+        assert abs(d[2]) <= 3e-3
+        # direct gyrocompassing is already at the gyro-bias limit here; the filter keeps it
+        assert rec["sigma_yaw_deg"] <= rec["coarse"]["sigma_yaw_deg"]
+        assert abs(d[2]) < 3 * np.radians(rec["sigma_yaw_deg"])
+    else:
+        assert any("gyrocompassing refused: predicted heading sigma" in n for n in rec["notes"])
+        assert rec["method"][1].startswith("magnetic heading")
+        assert abs(d[2]) < 3 * np.radians(rec["sigma_yaw_deg"])

@@ -80,7 +80,7 @@ def test_consumer_mag_heading_with_the_calibration_configured(sim):
     rec = align(cfg, sim.imu, sim.gnss, imu_spec(cfg), np.radians(LAT), mag=sim.mag)
     assert rec["method"][0] == "levelling"
     assert rec["method"][1].startswith("magnetic heading (eqs. 62-63), declination from WMM-2025 at 51.5000")
-    assert "gyrocompassing refused" in rec["notes"][0]
+    assert any("gyrocompassing refused" in n for n in rec["notes"])
     assert rec["yaw_time"] == rec["attitude_time"] == rec["window"][0]       # no waiting for motion
     assert rec["declination_deg"] == pytest.approx(np.degrees(WMM.declination), abs=1e-12)
     assert "time.date" in rec["declination_source"]
@@ -120,9 +120,9 @@ def test_20_percent_hard_iron_uncalibrated_is_flagged_and_falls_back_to_the_trac
     assert not check["ok"]
     assert abs(check["intensity_difference_percent"]) > check["intensity_tolerance_percent"]
     assert rec["mag_calibration"].startswith("none configured")
-    assert rec["method"][-1].startswith("heading from the GNSS track")
+    assert rec["method"][1].startswith("heading from the GNSS track")
     # the track heading is carried back to the stationary start, and it is right there
-    assert "carried back" in rec["method"][-1] and rec["yaw_time"] == rec["window"][0]
+    assert "carried back" in rec["method"][1] and rec["yaw_time"] == rec["window"][0]
     e0 = dcm_to_euler(sim.truth.C_b_n[0])
     assert abs(wrap_deg(rec["yaw_deg"] - np.degrees(e0[2]))) < 3.0 * rec["sigma_yaw_deg"]
     rejected = [n for n in rec["notes"] if n.startswith("magnetic heading rejected by the anomaly test")]
@@ -194,7 +194,7 @@ def test_the_position_for_the_wmm_comes_from_gnss_without_init_position(sim):
 def test_without_a_magnetometer_nothing_changes(sim):
     cfg = _calibrated()
     rec = align(cfg, sim.imu, sim.gnss, imu_spec(cfg), np.radians(LAT))
-    assert rec["method"][-1].startswith("heading from the GNSS track")
+    assert rec["method"][1].startswith("heading from the GNSS track")
     assert "mag_field_check" not in rec and "declination_deg" not in rec
 
 

@@ -117,7 +117,7 @@ def test_a_stationary_start_gets_the_track_heading_carried_back():
     _, sim = simulate("car-consumer.yaml", 2, segments=segments, gnss={"outages": []})
     cfg = resolve_config({**BASE, "init": {"position": [LAT, LON, H]}})
     rec = align(cfg, sim.imu, sim.gnss, imu_spec(cfg), np.radians(LAT))
-    assert "carried back" in rec["method"][-1]
+    assert "carried back" in rec["method"][1] and rec["method"][2].startswith("fine alignment")
     assert rec["yaw_time"] == rec["window"][0] == sim.imu.time[0]
     e0 = np.degrees(dcm_to_euler(sim.truth.C_b_n[0]))
     err = float(wrap_deg(rec["yaw_deg"] - e0[2]))
