@@ -110,6 +110,8 @@ def write_configs(work: Path, gnss_csv: Path) -> dict[str, Path]:
         "zupt": dict(sample["zupt"]),
         "nav": dict(sample["nav"]),
     }
+    if "errors" in sample["imu"]:
+        base["imu"]["errors"] = sample["imu"]["errors"]     # the sample's noise figures
     assert np.allclose(base["gnss"]["lever_arm"], LEVER_ARM_B)
     configs = {}
     for variant in ("hand", "auto"):

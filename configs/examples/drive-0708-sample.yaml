@@ -13,6 +13,14 @@ imu:
     # sensor-to-body (FRD) mounting, built as Groves' Euler_to_CTM
     axes: {euler_deg: [180, -6.79, 185.35]}
   grade: consumer
+  # White-noise PSDs for the filter from this IMU's vibration with the engine running (about
+  # 0.15 m/s^2 RMS at 100 Hz: 0.15 / sqrt(50 Hz) = 2000 ug/sqrt(Hz)); the gyro figure covers
+  # the part of its ~3 deg/s RMS vibration that does not average out over a filter interval.
+  # On the whole drive (benchmarks/real_drive.py) these halve the smoothed error with GNSS
+  # (0.034 -> 0.020 m RMS) and the 30 s outage maxima, against the consumer grade's noise.
+  errors:
+    accelerometer: {noise: 2000 ug/sqrt(Hz)}
+    gyroscope: {noise: 3 deg/sqrt(h)}
 gnss:
   file: ../../sample_data/drive-0708/gnss.csv
   lever_arm: [0, -0.05, 0]            # m, body FRD
