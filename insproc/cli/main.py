@@ -22,6 +22,7 @@ COMMANDS = {
     "simulate": "insproc.cli.commands.simulate:simulate_command",
     "predict": "insproc.cli.commands.predict:predict_command",
     "smooth": "insproc.cli.commands.smooth:smooth_command",
+    "report": "insproc.cli.commands.report:report_command",
 }
 
 

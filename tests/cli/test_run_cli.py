@@ -279,4 +279,6 @@ def test_ins_only_rerun_removes_the_filter_outputs_of_an_earlier_run(cli_runner,
     (out / "states.csv").write_text("old\n")
     (out / "innovations.csv").write_text("old\n")
     assert invoke(cli_runner, base_args(imu, out) + ["--overwrite"]).exit_code == 0
-    assert sorted(p.name for p in out.iterdir()) == ["run.json", "trajectory.csv"]
+    names = sorted(p.name for p in out.iterdir())
+    assert "states.csv" not in names and "innovations.csv" not in names
+    assert {"run.json", "trajectory.csv", "report.md", "report.html", "report.json"} <= set(names)

@@ -113,19 +113,24 @@ def test_simulate_then_run_with_the_filter(cli_runner, tmp_path):
         "run", "--imu", str(sim / "imu.csv"), "--gnss", str(sim / "gnss.csv"), "-o", str(out),
         "--imu-grade", "tactical", "--lever-arm", "0.2,0,-1", "--platform", "car", "--json",
         "--init-pos", f"{float(np.degrees(truth.L_b[0]))!r},{float(np.degrees(truth.lambda_b[0]))!r},{float(truth.h_b[0])!r}",
-        "--init-att", ",".join(repr(float(x)) for x in e), "--gnss-outage", "10,12"])
+        "--init-att", ",".join(repr(float(x)) for x in e), "--gnss-outage", "10,12",
+        "--truth", str(sim / "truth.csv")])
     assert result.exit_code == 0, result.output
-    assert sorted(p.name for p in out.iterdir()) == ["forward.csv", "innovations.csv", "run.json",
-                                                      "sigma.png", "states.csv", "track.png",
-                                                      "trajectory.csv"]
-    for png in ("track.png", "sigma.png"):
-        data = (out / png).read_bytes()
+    assert sorted(p.name for p in out.iterdir()) == [
+        "figures", "forward.csv", "innovations.csv", "report.html", "report.json", "report.md",
+        "run.json", "states.csv", "trajectory.csv"]
+    for png in ("track.png", "navigation.png", "position_error.png"):
+        data = (out / "figures" / png).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20000  # drawn, not blank
     record = json.loads((out / "run.json").read_text())
     assert record["info"]["aiding"]["nhc"] and record["info"]["gnss_outages"][0]["epochs_removed"] == 3
     assert record["stats"]["filter"]["measurements"]["gnss_pos"]["accepted"] >= 18
     traj = read_trajectory(out / "trajectory.csv")
     ned = earth.llh_to_ned_offset(traj.L_b, traj.lambda_b, traj.h_b, truth.L_b, truth.lambda_b, truth.h_b)
+    # the run's report against --truth: the same horizontal RMS as computed here
+    report = json.loads((out / "report.json").read_text())
+    rms = report["comparison"]["stats"]["position"]["horizontal"]["rms_m"]
+    assert rms == pytest.approx(float(np.sqrt(np.mean(np.sum(ned[:, :2] ** 2, axis=1)))), rel=1e-3)
     assert np.hypot(ned[:, 0], ned[:, 1]).max() < 0.5
     assert traj.sigma_r_n is not None and "gyro_bias_z" in traj.extra
     header = (out / "innovations.csv").read_text().splitlines()[0]

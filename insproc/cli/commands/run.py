@@ -27,14 +27,18 @@ from insproc.cli.options import collect_overrides, input_options, progress_bar, 
               help="Keep the forward filter's per-epoch history in OUTPUT_DIR/store "
                    "(for `insproc smooth OUTPUT_DIR` later).")
 @click.option("--plots/--no-plots", default=True, show_default=True,
-              help="Write track.png and sigma.png (with the filter).")
+              help="Figures of the report (OUTPUT_DIR/figures, embedded in report.html).")
+@click.option("--truth", "truth_path", type=click.Path(dir_okay=False), default=None,
+              help="Reference trajectory (canonical trajectory CSV) for the report's error "
+                   "statistics.")
 @click.option("--overwrite", is_flag=True, help="Replace existing outputs.")
 @click.option("--quiet", is_flag=True, help="No progress bar or summary on stderr.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
 @click.pass_context
 def run_command(ctx: click.Context, config: str | None, output_dir: str, mechanization: str | None,
                 gnss_outages: tuple[str, ...], smooth: bool | None, keep_store: bool, plots: bool,
-                overwrite: bool, quiet: bool, as_json: bool, **params) -> None:
+                truth_path: str | None, overwrite: bool, quiet: bool, as_json: bool,
+                **params) -> None:
     """Process a log: align, filter, smooth; the trajectory goes to OUTPUT_DIR/trajectory.csv.
 
     CONFIG is a YAML run config (see `insproc config show`); every input can also be given,
@@ -42,8 +46,10 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     """
     from insproc.cli.common import load_run_config, require_imu, run_record, sha256_of
     from insproc.errors import ConfigError
-    from insproc.io.csv import read_gnss, read_imu, read_mag, write_table, write_trajectory
+    from insproc.io.csv import (read_gnss, read_imu, read_mag, read_trajectory, write_table,
+                                write_trajectory)
     from insproc.io.outputs import OutputDir
+    from insproc.io.report_files import REPORT_OUTPUTS, write_report
     from insproc.io.store import DiskStore
     from insproc.pipeline.run import RunInputs, run
 
@@ -67,13 +73,14 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     require_imu(cfg)
 
     out = OutputDir(output_dir, overwrite=overwrite)
-    out.check_free("trajectory.csv", "run.json", "states.csv", "innovations.csv", "track.png",
-                   "sigma.png", "forward.csv", "store")
+    out.check_free("trajectory.csv", "run.json", "states.csv", "innovations.csv",
+                   "forward.csv", "store", *REPORT_OUTPUTS)
 
     t0 = time.perf_counter()
     imu = read_imu(cfg.imu.file, cfg.imu.format)
     gnss = read_gnss(cfg.gnss.file, cfg.gnss.format) if cfg.gnss.file is not None else None
     mag = read_mag(cfg.mag.file, cfg.mag.format) if cfg.mag.file is not None else None
+    truth = read_trajectory(truth_path) if truth_path is not None else None
     t_read = time.perf_counter() - t0
 
     inputs = {}
@@ -111,12 +118,15 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
         if result.epochs is not None:
             write_table(out.stage("states.csv"), _states_table(result.epochs))
             write_table(out.stage("innovations.csv"), result.innovations)
-            if plots:
-                _write_plots(out, result, gnss, cfg["gnss.outages"])
         else:
-            out.remove_stale("states.csv", "innovations.csv", "track.png", "sigma.png")
+            out.remove_stale("states.csv", "innovations.csv")
         result.stats["timings"]["read_s"] = t_read
         result.stats["timings"]["write_trajectory_s"] = time.perf_counter() - t1
+        t2 = time.perf_counter()
+        report = _report(result, gnss, truth, cfg, plots)
+        write_report(out, report)
+        out.remove_stale("track.png", "sigma.png")    # the figures are in figures/ now
+        result.stats["timings"]["report_s"] = time.perf_counter() - t2
         with open(out.stage("run.json"), "w", encoding="utf-8") as fh:
             fh.write(run_record(config, cfg, inputs, result.info, result.stats))
 
@@ -134,6 +144,8 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     elif not quiet:
         click.echo(f"wrote {summary['trajectory']} ({summary['epochs']} epochs, "
                    f"{summary['start']:.3f} .. {summary['end']:.3f} s): {summary['mode']}")
+        for line in report.summary_lines():
+            click.echo("  " + line)
 
 
 def _states_table(epochs: dict) -> dict:
@@ -146,19 +158,21 @@ def _states_table(epochs: dict) -> dict:
     return cols
 
 
-def _write_plots(out, result, gnss, outages) -> None:
-    """track.png and sigma.png of a filter run (matplotlib, Agg)."""
-    import matplotlib
+def _report(result, gnss, truth, cfg, figures: bool):
+    """The run's report (insproc.report): statistics, figures, documents."""
+    import numpy as np
 
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
-    from insproc.report.plots import sigma_figure, track_figure
+    from insproc.report.document import build_report
 
     traj = result.trajectory
-    if hasattr(traj, "thin"):   # made on demand (smoothed): about 20,000 points are plenty
+    if hasattr(traj, "thin") and truth is None:   # made on demand: ~20,000 points are plenty
         traj = traj.thin(max(1, len(traj) // 20000) * traj.every)
-    for name, build, size in (("track.png", lambda f: track_figure(f, traj, gnss, outages), (7, 7)),
-                              ("sigma.png", lambda f: sigma_figure(f, traj), (9, 6))):
-        fig = build(Figure(figsize=size, dpi=100))
-        fig.savefig(out.stage(name), format="png")
+    outages = cfg["gnss.outages"] or ()
+    if gnss is not None and outages:               # the fixes the filter had
+        keep = np.ones(len(gnss), bool)
+        for a, b in outages:
+            keep &= ~((gnss.time >= a) & (gnss.time <= b))
+        gnss = gnss.take(keep)
+    return build_report(traj, reference=truth, outages=outages, states=result.epochs,
+                        innovations=result.innovations, gnss=gnss, info=result.info,
+                        l_ba_b=None, figures=figures, title="insproc run")

@@ -1,0 +1,587 @@
+"""Errors of a trajectory against a reference: alignment, statistics, outage windows, consistency.
+
+A finished trajectory (an insproc output) is compared with a reference (truth, or a better
+solution) in four steps:
+
+1. the reference is moved from the GNSS antenna to the IMU when its positions are the
+   antenna's (``l_ba_b``: position through the reference attitude, velocity with the
+   lever-arm rotation term; the GNSS lever-arm relations of Groves' book, eqs. 14.110-14.116,
+   solved for the IMU);
+2. the reference is interpolated at the trajectory epochs it spans (cubic Hermite position
+   from the reference velocity, linear velocity, attitude along the relative rotation
+   vector), so that the two may have different rates and only partly overlap; epochs that
+   fall in a gap of the reference are left out, and a comparison that would cover less than
+   ``min_overlap`` of the trajectory's epochs is refused with a :class:`DataError`;
+3. north/east/down position errors [m] from curvilinear differences scaled by the WGS84
+   radii of curvature at the reference (Groves eq. 39), velocity errors NED [m/s] and
+   roll/pitch/yaw errors [rad] (differences of the Euler angles, roll and yaw wrapped to
+   [-pi, pi));
+4. statistics: per axis mean, standard deviation, RMS and largest magnitude; horizontal RMS,
+   CEP50 and CEP95 (the 50th and 95th percentiles of the horizontal error) and maximum;
+   vertical (height) error; the same per outage window; and, where the trajectory carries its
+   1-sigma columns, the fraction of epochs inside 1, 2 and 3 sigma per axis and the position
+   NEES with its chi-square band.
+
+Errors are trajectory minus reference throughout.  Arrays are SI; the statistics dictionaries
+are JSON-ready, in metres, metres per second and degrees, with the unit in every key.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from insproc import earth
+from insproc.attitude import dcm_to_euler, dcm_to_rotvec, rotvec_to_dcm
+from insproc.errors import DataError
+from insproc.timeseries import Trajectory
+
+__all__ = [
+    "DEFAULT_MIN_OVERLAP",
+    "GAP_FACTOR",
+    "SIGMA_LEVELS",
+    "EXPECTED_INSIDE",
+    "NEES_CONFIDENCE",
+    "Comparison",
+    "compare",
+    "reference_at_imu",
+    "interpolate_trajectory",
+    "overlap_index",
+    "ned_position_error",
+    "euler_error",
+    "wrap_angle",
+    "axis_stats",
+    "horizontal_stats",
+    "window_stats",
+    "inside_sigma",
+    "position_nees",
+    "finite_or_none",
+    "normalise_windows",
+]
+
+#: Smallest fraction of the trajectory's epochs that the reference must cover by default.
+DEFAULT_MIN_OVERLAP = 0.5
+#: A reference gap wider than this many median reference intervals is not interpolated across.
+GAP_FACTOR = 5.0
+#: Sigma multiples of the consistency check.
+SIGMA_LEVELS = (1, 2, 3)
+#: Probability that a zero-mean normal error lies inside k sigma.
+EXPECTED_INSIDE = {k: math.erf(k / math.sqrt(2.0)) for k in SIGMA_LEVELS}
+#: Two-sided confidence of the NEES bands.
+NEES_CONFIDENCE = 0.95
+
+_AXES_NED = ("north", "east", "down")
+_AXES_EULER = ("roll", "pitch", "yaw")
+_DEG = 180.0 / math.pi
+
+
+def finite_or_none(value: Any) -> float | None:
+    """A Python float, or None for NaN/inf/None (JSON has no NaN)."""
+    if value is None:
+        return None
+    x = float(value)
+    return x if math.isfinite(x) else None
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Angles wrapped to [-pi, pi) [rad]."""
+    return (np.asarray(angle, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+# ============================================================================================
+# reference handling
+
+
+def body_rate_from_attitude(time: np.ndarray, C_b_n: np.ndarray) -> np.ndarray:
+    """Angular rate of b w.r.t. n resolved in b, omega_nb_b [rad/s], from a DCM series.
+
+    The rotation vector of ``C_b_n[k]^T C_b_n[k+1]`` over each interval gives the mean rate
+    at the interval's middle; the rate at the samples is interpolated linearly between the
+    middles (held at the ends).
+
+    Parameters
+    ----------
+    time : (n,) float64
+        Epochs [s], strictly increasing.
+    C_b_n : (n, 3, 3) float64
+        Body-to-NED matrices.
+
+    Returns
+    -------
+    (n, 3) ndarray
+        omega_nb_b [rad/s] (zeros for fewer than two samples).
+    """
+    n = time.shape[0]
+    if n < 2:
+        return np.zeros((n, 3))
+    rel = dcm_to_rotvec(np.swapaxes(C_b_n[:-1], -1, -2) @ C_b_n[1:])
+    rate = rel / np.diff(time)[:, None]
+    mid = 0.5 * (time[:-1] + time[1:])
+    return np.column_stack([np.interp(time, mid, rate[:, i]) for i in range(3)])
+
+
+def reference_at_imu(reference: Trajectory, l_ba_b: Sequence[float]) -> Trajectory:
+    """A reference given at the GNSS antenna, moved to the IMU (body-frame origin).
+
+    Position: r_b = r_a - C_b_n l_ba_b, applied in curvilinear form with the radii of
+    curvature (Groves eq. 39); velocity: v_eb_n = v_ea_n - C_b_n (omega_nb_b x l_ba_b), with
+    omega_nb_b from the reference attitude (:func:`body_rate_from_attitude`; the Earth and
+    transport rates, below 1e-4 m/s per metre of lever arm, are left out).
+
+    Parameters
+    ----------
+    reference : Trajectory
+        Antenna positions and velocities, attitude of the body.
+    l_ba_b : (3,) array_like
+        Lever arm from the IMU to the antenna, body frame FRD [m].
+
+    Returns
+    -------
+    Trajectory
+        The reference at the IMU (sigmas and extra columns dropped).
+    """
+    l = np.asarray(l_ba_b, dtype=float).reshape(3)
+    C = reference.C_b_n
+    d_n = C @ l
+    R_N, R_E = earth.radii_of_curvature(reference.L_b)
+    h = reference.h_b
+    L_b = reference.L_b - d_n[:, 0] / (R_N + h)
+    lambda_b = reference.lambda_b - d_n[:, 1] / ((R_E + h) * np.cos(reference.L_b))
+    h_b = h + d_n[:, 2]
+    omega_nb_b = body_rate_from_attitude(reference.time, C)
+    v_eb_n = reference.v_eb_n - np.einsum("nij,nj->ni", C, np.cross(omega_nb_b, l))
+    return Trajectory(time=reference.time, L_b=L_b, lambda_b=wrap_angle(lambda_b), h_b=h_b,
+                      v_eb_n=v_eb_n, C_b_n=C, source=reference.source)
+
+
+def overlap_index(time: np.ndarray, reference_time: np.ndarray,
+                  max_gap_s: float | None = None) -> np.ndarray:
+    """Indices of the epochs ``time`` at which the reference can be interpolated.
+
+    An epoch is usable when it lies inside the reference's span and the two reference
+    samples around it are at most ``max_gap_s`` apart (or it coincides with one of them).
+
+    Parameters
+    ----------
+    time : (n,) float64
+        Trajectory epochs [s].
+    reference_time : (m,) float64
+        Reference epochs [s], m >= 2.
+    max_gap_s : float, optional
+        Widest reference interval interpolated across [s]; default :data:`GAP_FACTOR` times
+        the median reference interval.
+
+    Returns
+    -------
+    (k,) int ndarray
+    """
+    rt = reference_time
+    if max_gap_s is None:
+        max_gap_s = GAP_FACTOR * float(np.median(np.diff(rt)))
+    inside = (time >= rt[0]) & (time <= rt[-1])
+    k = np.clip(np.searchsorted(rt, time, side="right") - 1, 0, rt.size - 2)
+    gap = rt[k + 1] - rt[k]
+    on_sample = (time == rt[k]) | (time == rt[k + 1])
+    return np.flatnonzero(inside & ((gap <= max_gap_s) | on_sample))
+
+
+def interpolate_trajectory(reference: Trajectory, time: np.ndarray) -> Trajectory:
+    """The reference at arbitrary epochs inside its span.
+
+    Position: cubic Hermite in latitude, longitude and height with the derivatives from the
+    reference velocity (dL/dt = v_N / (R_N + h), dlambda/dt = v_E / ((R_E + h) cos L),
+    dh/dt = -v_D, the curvilinear rates of the position update, Groves eq. 44), exact at the
+    reference samples; velocity: linear; attitude: ``C_a exp(u [rho x])`` with ``rho`` the
+    rotation vector from one reference sample to the next.
+
+    Parameters
+    ----------
+    reference : Trajectory
+        At least two epochs.
+    time : (k,) float64
+        Strictly increasing epochs inside the reference's span [s].
+
+    Returns
+    -------
+    Trajectory
+        Without sigmas or extra columns.
+    """
+    t = np.asarray(time, dtype=float)
+    rt = reference.time
+    if rt.size < 2:
+        raise DataError("the reference has fewer than two epochs", reference.source)
+    k = np.clip(np.searchsorted(rt, t, side="right") - 1, 0, rt.size - 2)
+    dt = rt[k + 1] - rt[k]
+    u = (t - rt[k]) / dt
+    h00 = (1.0 + 2.0 * u) * (1.0 - u) ** 2
+    h10 = u * (1.0 - u) ** 2
+    h01 = u * u * (3.0 - 2.0 * u)
+    h11 = u * u * (u - 1.0)
+    L, h, v = reference.L_b, reference.h_b, reference.v_eb_n
+    lam = np.unwrap(reference.lambda_b)
+    R_N, R_E = earth.radii_of_curvature(L)
+    dL = v[:, 0] / (R_N + h)
+    dlam = v[:, 1] / ((R_E + h) * np.cos(L))
+    dh = -v[:, 2]
+
+    def hermite(x: np.ndarray, dx: np.ndarray) -> np.ndarray:
+        return h00 * x[k] + h10 * dt * dx[k] + h01 * x[k + 1] + h11 * dt * dx[k + 1]
+
+    C_a = reference.C_b_n[k]
+    rho = dcm_to_rotvec(np.swapaxes(C_a, -1, -2) @ reference.C_b_n[k + 1])
+    C = C_a @ rotvec_to_dcm(rho * u[:, None])
+    return Trajectory(time=t, L_b=hermite(L, dL), lambda_b=wrap_angle(hermite(lam, dlam)),
+                      h_b=hermite(h, dh), v_eb_n=v[k] + (v[k + 1] - v[k]) * u[:, None], C_b_n=C,
+                      source=reference.source)
+
+
+# ============================================================================================
+# error arrays
+
+
+def ned_position_error(L: np.ndarray, lam: np.ndarray, h: np.ndarray,
+                       L_ref: np.ndarray, lam_ref: np.ndarray, h_ref: np.ndarray) -> np.ndarray:
+    """North/east/down position error from curvilinear differences [m].
+
+    dr_N = (L - L_ref)(R_N + h_ref), dr_E = (lambda - lambda_ref)(R_E + h_ref) cos L_ref,
+    dr_D = -(h - h_ref), with the radii of curvature at the reference (Groves eq. 39); the
+    longitude difference is wrapped to [-pi, pi).
+
+    Returns
+    -------
+    (n, 3) ndarray
+        Error resolved in n [m].
+    """
+    R_N, R_E = earth.radii_of_curvature(L_ref)
+    d_lam = wrap_angle(lam - lam_ref)
+    return np.column_stack([(L - L_ref) * (R_N + h_ref),
+                            d_lam * (R_E + h_ref) * np.cos(L_ref),
+                            -(h - h_ref)])
+
+
+def euler_error(C_b_n: np.ndarray, C_b_n_ref: np.ndarray) -> np.ndarray:
+    """Roll, pitch and yaw error [rad]: differences of the Euler angles (Groves eq. 33), roll
+    and yaw wrapped to [-pi, pi)."""
+    d = dcm_to_euler(C_b_n) - dcm_to_euler(C_b_n_ref)
+    d[:, 0] = wrap_angle(d[:, 0])
+    d[:, 2] = wrap_angle(d[:, 2])
+    return d
+
+
+# ============================================================================================
+# statistics
+
+
+def axis_stats(error: np.ndarray, unit: str, scale: float = 1.0) -> dict:
+    """Mean, standard deviation, RMS and largest magnitude of a 1-D error (NaN ignored).
+
+    Parameters
+    ----------
+    error : (n,) float64
+        SI error.
+    unit : str
+        Key suffix (``"m"``, ``"m_s"``, ``"deg"``).
+    scale : float
+        Factor from SI to ``unit``.
+    """
+    e = np.asarray(error, dtype=float)
+    e = e[np.isfinite(e)] * scale
+    if e.size == 0:
+        return {f"mean_{unit}": None, f"std_{unit}": None, f"rms_{unit}": None,
+                f"max_abs_{unit}": None}
+    return {f"mean_{unit}": float(e.mean()), f"std_{unit}": float(e.std()),
+            f"rms_{unit}": float(np.sqrt(np.mean(e * e))), f"max_abs_{unit}": float(np.abs(e).max())}
+
+
+def horizontal_stats(horizontal: np.ndarray, unit: str = "m") -> dict:
+    """RMS, mean, CEP50, CEP95 (50th and 95th percentiles, ``numpy.percentile``) and maximum
+    of a horizontal error magnitude."""
+    e = np.asarray(horizontal, dtype=float)
+    e = e[np.isfinite(e)]
+    keys = ("rms", "mean", "cep50", "cep95", "max")
+    if e.size == 0:
+        return {f"{k}_{unit}": None for k in keys}
+    p50, p95 = np.percentile(e, [50.0, 95.0])
+    return {f"rms_{unit}": float(np.sqrt(np.mean(e * e))), f"mean_{unit}": float(e.mean()),
+            f"cep50_{unit}": float(p50), f"cep95_{unit}": float(p95), f"max_{unit}": float(e.max())}
+
+
+def inside_sigma(error: np.ndarray, sigma: np.ndarray,
+                 levels: Iterable[int] = SIGMA_LEVELS) -> dict:
+    """Fraction of epochs with ``|error| <= k sigma`` for each level, over the epochs where the
+    sigma is finite and positive."""
+    e = np.asarray(error, dtype=float)
+    s = np.asarray(sigma, dtype=float)
+    ok = np.isfinite(e) & np.isfinite(s) & (s > 0)
+    n = int(ok.sum())
+    out: dict[str, Any] = {"epochs": n}
+    for k in levels:
+        out[f"within_{k}_sigma"] = float(np.mean(np.abs(e[ok]) <= k * s[ok])) if n else None
+    return out
+
+
+def position_nees(dr_n: np.ndarray, sigma_r_n: np.ndarray,
+                  confidence: float = NEES_CONFIDENCE) -> dict:
+    """Position normalised estimation error squared and its chi-square bands.
+
+    NEES_k = sum_i (dr_i / sigma_i)^2 over north, east, down, from the 1-sigma columns (the
+    trajectory carries no cross-covariances, so the covariance is taken as diagonal).  For a
+    consistent estimator NEES_k ~ chi-square(3): the per-epoch band holds ``confidence`` of
+    the epochs; the band of the mean holds the mean of N *independent* epochs (successive
+    epochs of a filter are correlated, so it is a lower bound on the spread).
+    """
+    from scipy.stats import chi2
+
+    s = np.asarray(sigma_r_n, dtype=float)
+    e = np.asarray(dr_n, dtype=float)
+    ok = np.all(np.isfinite(s) & (s > 0) & np.isfinite(e), axis=1)
+    dof = 3
+    lo_p, hi_p = (1.0 - confidence) / 2.0, (1.0 + confidence) / 2.0
+    lo, hi = (float(x) for x in chi2.ppf([lo_p, hi_p], dof))
+    n = int(ok.sum())
+    out: dict[str, Any] = {"dof": dof, "epochs": n, "expected_mean": float(dof),
+                           "confidence": confidence, "epoch_band": [lo, hi]}
+    if n == 0:
+        out.update(mean=None, median=None, fraction_inside_epoch_band=None,
+                   fraction_above_epoch_band=None, mean_band_independent=None)
+        return out
+    nees = np.sum((e[ok] / s[ok]) ** 2, axis=1)
+    m_lo, m_hi = (float(x) / n for x in chi2.ppf([lo_p, hi_p], dof * n))
+    out.update(mean=float(nees.mean()), median=float(np.median(nees)),
+               fraction_inside_epoch_band=float(np.mean((nees >= lo) & (nees <= hi))),
+               fraction_above_epoch_band=float(np.mean(nees > hi)),
+               mean_band_independent=[m_lo, m_hi])
+    return out
+
+
+def window_stats(time: np.ndarray, dr_n: np.ndarray, dv_n: np.ndarray, d_euler: np.ndarray,
+                 start: float, end: float) -> dict:
+    """Errors inside one window ``start <= t <= end`` (an outage): horizontal RMS, CEP50/95,
+    maximum and the value at the window's last epoch, vertical, velocity and yaw maxima."""
+    mask = (time >= start) & (time <= end)
+    n = int(mask.sum())
+    out: dict[str, Any] = {"start_s": float(start), "end_s": float(end),
+                           "duration_s": float(end - start), "epochs": n}
+    if n == 0:
+        out.update(horizontal=horizontal_stats(np.empty(0)), horizontal_end_m=None,
+                   vertical_max_abs_m=None, velocity_horizontal_max_m_s=None, yaw_max_abs_deg=None,
+                   covered_s=0.0)
+        return out
+    t = time[mask]
+    hor = np.hypot(dr_n[mask, 0], dr_n[mask, 1])
+    out.update(
+        covered_s=float(t[-1] - t[0]),
+        horizontal=horizontal_stats(hor),
+        horizontal_end_m=float(hor[-1]),
+        vertical_max_abs_m=float(np.abs(dr_n[mask, 2]).max()),
+        velocity_horizontal_max_m_s=float(np.hypot(dv_n[mask, 0], dv_n[mask, 1]).max()),
+        yaw_max_abs_deg=float(np.abs(d_euler[mask, 2]).max() * _DEG),
+    )
+    return out
+
+
+# ============================================================================================
+# the comparison
+
+
+@dataclass(frozen=True, eq=False)
+class Comparison:
+    """A trajectory compared with a reference at the common epochs.
+
+    Attributes
+    ----------
+    time : (n,) float64
+        Compared epochs (the trajectory's) [s].
+    dr_n : (n, 3) float64
+        Position error north, east, down [m] (trajectory - reference).
+    dv_n : (n, 3) float64
+        Velocity error NED [m/s].
+    d_euler : (n, 3) float64
+        Roll, pitch, yaw error [rad], roll and yaw wrapped to [-pi, pi).
+    sigma_r_n, sigma_v_n, sigma_euler : (n, 3) float64 or None
+        The trajectory's 1-sigma at the compared epochs [m, m/s, rad].
+    outages : tuple of (start, end)
+        Windows evaluated separately [s].
+    info : dict
+        How the comparison was made (spans, overlap, reference point), JSON-ready.
+    stats : dict
+        The statistics, JSON-ready (units in the keys).
+    """
+
+    time: np.ndarray
+    dr_n: np.ndarray
+    dv_n: np.ndarray
+    d_euler: np.ndarray
+    sigma_r_n: np.ndarray | None
+    sigma_v_n: np.ndarray | None
+    sigma_euler: np.ndarray | None
+    outages: tuple[tuple[float, float], ...] = ()
+    info: dict = field(default_factory=dict)
+    stats: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.time.shape[0])
+
+    @property
+    def horizontal_m(self) -> np.ndarray:
+        """Horizontal position error magnitude [m], (n,)."""
+        return np.hypot(self.dr_n[:, 0], self.dr_n[:, 1])
+
+    def to_dict(self, arrays: bool = False) -> dict:
+        """JSON-ready dict: ``info`` and ``stats``, and with ``arrays`` every error series
+        (SI, NaN as None)."""
+        out: dict[str, Any] = {"info": self.info, "stats": self.stats}
+        if arrays:
+            def col(a):
+                return [finite_or_none(x) for x in np.asarray(a, dtype=float).ravel()]
+            out["arrays"] = {"time_s": col(self.time)}
+            for name, a in (("dr_n_m", self.dr_n), ("dv_n_m_s", self.dv_n),
+                            ("d_euler_rad", self.d_euler), ("sigma_r_n_m", self.sigma_r_n),
+                            ("sigma_v_n_m_s", self.sigma_v_n), ("sigma_euler_rad", self.sigma_euler)):
+                if a is not None:
+                    out["arrays"][name] = [col(a[:, i]) for i in range(3)]
+        return out
+
+
+def normalise_windows(outages: Iterable[Sequence[float]]) -> tuple[tuple[float, float], ...]:
+    """Outage windows as sorted ``(start, end)`` float pairs; DataError unless start < end."""
+    windows = []
+    for w in outages:
+        a, b = (float(x) for x in w)
+        if not (math.isfinite(a) and math.isfinite(b)) or b <= a:
+            raise DataError(f"outage window ({a}, {b}) is not START < END")
+        windows.append((a, b))
+    return tuple(sorted(windows))
+
+
+def _span(t: np.ndarray) -> str:
+    return f"{t[0]:.3f} .. {t[-1]:.3f} s"
+
+
+def compare(
+    trajectory: Trajectory,
+    reference: Trajectory,
+    *,
+    outages: Iterable[Sequence[float]] = (),
+    l_ba_b: Sequence[float] | None = None,
+    min_overlap: float = DEFAULT_MIN_OVERLAP,
+    max_gap_s: float | None = None,
+) -> Comparison:
+    """Compare a trajectory with a reference (see the module docstring).
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        The solution under test; its sigma columns, when present, give the consistency.
+    reference : Trajectory
+        The reference, at the IMU, or at the GNSS antenna when ``l_ba_b`` is given.
+    outages : iterable of (start, end)
+        Windows [s] evaluated separately (GNSS outages).
+    l_ba_b : (3,) array_like, optional
+        Lever arm from the IMU to the antenna, body FRD [m]: the reference positions and
+        velocities are the antenna's and are moved to the IMU through the reference attitude.
+    min_overlap : float
+        Smallest fraction of the trajectory's epochs that must be compared, in [0, 1].
+    max_gap_s : float, optional
+        Widest reference interval interpolated across [s] (default :data:`GAP_FACTOR` median
+        reference intervals).
+
+    Returns
+    -------
+    Comparison
+
+    Raises
+    ------
+    DataError
+        The reference has fewer than two epochs, the two do not overlap in time, or they
+        overlap on less than ``min_overlap`` of the trajectory's epochs.
+    """
+    if not 0.0 <= min_overlap <= 1.0:
+        raise ValueError(f"min_overlap must be in [0, 1], not {min_overlap!r}")
+    windows = normalise_windows(outages)
+    if len(reference) < 2:
+        raise DataError("the reference has fewer than two epochs", reference.source)
+    if len(trajectory) == 0:
+        raise DataError("the trajectory has no epochs", trajectory.source)
+    ref = reference if l_ba_b is None else reference_at_imu(reference, l_ba_b)
+    idx = overlap_index(trajectory.time, ref.time, max_gap_s)
+    n_traj = len(trajectory)
+    fraction = idx.size / n_traj
+    where = reference.source
+    if idx.size == 0:
+        raise DataError(
+            f"the trajectory ({_span(trajectory.time)}) and the reference "
+            f"({_span(ref.time)}) do not overlap in time", where,
+            hint="both files must use the same time base")
+    if fraction < min_overlap:
+        raise DataError(
+            f"the reference covers {100 * fraction:.1f} % of the trajectory's epochs "
+            f"(trajectory {_span(trajectory.time)}, reference {_span(ref.time)}), "
+            f"less than the required {100 * min_overlap:.0f} %", where,
+            hint="check the time bases, or lower the required overlap (--min-overlap)")
+    traj = trajectory.take(idx) if idx.size != n_traj else trajectory
+    ref_i = interpolate_trajectory(ref, traj.time)
+    dr = ned_position_error(traj.L_b, traj.lambda_b, traj.h_b, ref_i.L_b, ref_i.lambda_b, ref_i.h_b)
+    dv = traj.v_eb_n - ref_i.v_eb_n
+    de = euler_error(traj.C_b_n, ref_i.C_b_n)
+
+    info = {
+        "trajectory_epochs": n_traj,
+        "trajectory_span_s": [float(trajectory.time[0]), float(trajectory.time[-1])],
+        "reference_epochs": len(reference),
+        "reference_span_s": [float(reference.time[0]), float(reference.time[-1])],
+        "reference_rate_hz": float(1.0 / np.median(np.diff(reference.time))),
+        "compared_epochs": int(idx.size),
+        "compared_span_s": [float(traj.time[0]), float(traj.time[-1])],
+        "overlap_fraction": float(fraction),
+        "min_overlap": float(min_overlap),
+        "reference_point": "imu" if l_ba_b is None else "antenna",
+        "lever_arm_b_m": None if l_ba_b is None else [float(x) for x in np.ravel(l_ba_b)],
+        "interpolation": "reference at the trajectory epochs: Hermite position, linear "
+                         "velocity, rotation-vector attitude",
+        "error_sign": "trajectory - reference",
+    }
+    comp = Comparison(time=traj.time, dr_n=dr, dv_n=dv, d_euler=de, sigma_r_n=traj.sigma_r_n,
+                      sigma_v_n=traj.sigma_v_n, sigma_euler=traj.sigma_euler, outages=windows,
+                      info=info)
+    object.__setattr__(comp, "stats", error_stats(comp))
+    return comp
+
+
+def error_stats(comp: Comparison) -> dict:
+    """The statistics dictionary of a comparison (see :class:`Comparison`)."""
+    dr, dv, de = comp.dr_n, comp.dv_n, comp.d_euler
+    position = {name: axis_stats(dr[:, i], "m") for i, name in enumerate(_AXES_NED)}
+    position["horizontal"] = horizontal_stats(comp.horizontal_m)
+    position["vertical"] = axis_stats(-dr[:, 2], "m")  # height error, up positive
+    position["3d"] = horizontal_stats(np.linalg.norm(dr, axis=1))
+    velocity = {name: axis_stats(dv[:, i], "m_s") for i, name in enumerate(_AXES_NED)}
+    velocity["horizontal"] = horizontal_stats(np.hypot(dv[:, 0], dv[:, 1]), "m_s")
+    attitude = {name: axis_stats(de[:, i], "deg", _DEG) for i, name in enumerate(_AXES_EULER)}
+
+    outages = [dict(index=k + 1, **window_stats(comp.time, dr, dv, de, a, b))
+               for k, (a, b) in enumerate(comp.outages)]
+    outside = None
+    if comp.outages:
+        keep = np.ones(len(comp), bool)
+        for a, b in comp.outages:
+            keep &= ~((comp.time >= a) & (comp.time <= b))
+        outside = {"epochs": int(keep.sum()),
+                   "horizontal": horizontal_stats(comp.horizontal_m[keep]),
+                   "vertical": axis_stats(-dr[keep, 2], "m")}
+
+    consistency: dict[str, Any] = {
+        "levels": list(SIGMA_LEVELS),
+        "expected": {f"within_{k}_sigma": EXPECTED_INSIDE[k] for k in SIGMA_LEVELS},
+    }
+    for group, err, sig, axes in (("position", dr, comp.sigma_r_n, _AXES_NED),
+                                  ("velocity", dv, comp.sigma_v_n, _AXES_NED),
+                                  ("attitude", de, comp.sigma_euler, _AXES_EULER)):
+        consistency[group] = None if sig is None else {
+            name: inside_sigma(err[:, i], sig[:, i]) for i, name in enumerate(axes)}
+    consistency["position_nees"] = None if comp.sigma_r_n is None else position_nees(dr, comp.sigma_r_n)
+    return {"position": position, "velocity": velocity, "attitude": attitude,
+            "outages": outages, "outside_outages": outside, "consistency": consistency}
