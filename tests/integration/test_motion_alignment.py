@@ -121,6 +121,7 @@ def test_a_stationary_start_gets_the_track_heading_carried_back():
     assert rec["yaw_time"] == rec["window"][0] == sim.imu.time[0]
     e0 = np.degrees(dcm_to_euler(sim.truth.C_b_n[0]))
     err = float(wrap_deg(rec["yaw_deg"] - e0[2]))
+    print(f"carried back: heading error {err:.3f} deg, sigma {rec['sigma_yaw_deg']:.2f} deg")
     # the car turned 70 deg between rest and the first track epochs: the gyros carried it
     assert abs(err) < 1.0 and abs(err) < 3 * rec["sigma_yaw_deg"]
     # the heading of the first track epoch itself would be 70 deg off

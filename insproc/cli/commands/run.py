@@ -165,8 +165,12 @@ def _report(result, gnss, truth, cfg, figures: bool):
     from insproc.report.document import build_report
 
     traj = result.trajectory
-    if hasattr(traj, "thin") and truth is None:   # made on demand: ~20,000 points are plenty
-        traj = traj.thin(max(1, len(traj) // 20000) * traj.every)
+    if truth is None:      # no error statistics: ~20,000 points are plenty for the figures
+        k = max(1, len(traj) // 20000)
+        if hasattr(traj, "thin"):
+            traj = traj.thin(k * traj.every)
+        elif k > 1:
+            traj = traj.take(slice(0, None, k))
     outages = cfg["gnss.outages"] or ()
     if gnss is not None and outages:               # the fixes the filter had
         keep = np.ones(len(gnss), bool)
