@@ -185,7 +185,8 @@ def _axes_from_matrix(value: Any, path: str) -> np.ndarray:
     C = np.array(rows, dtype=float)
     if not np.all(np.isfinite(C)):
         raise ConfigError("axes matrix holds a non-finite number", path)
-    err = float(np.max(np.abs(C @ C.T - np.eye(3))))
+    with np.errstate(over="ignore", invalid="ignore"):
+        err = float(np.max(np.abs(C @ C.T - np.eye(3))))
     if err > AXES_TOLERANCE:
         raise ConfigError(
             f"axes matrix is not orthonormal (|C C^T - I| = {err:.3g} > {AXES_TOLERANCE:g})", path,
@@ -408,7 +409,7 @@ class ColumnMap:
         C.flags.writeable = False
         set_(self, "C_s_b", C)
 
-        if self.delimiter not in DELIMITERS:
+        if not isinstance(self.delimiter, str) or self.delimiter not in DELIMITERS:
             raise ConfigError(
                 f"delimiter {self.delimiter!r} is not supported", f"{key}.delimiter",
                 hint="use one of ',', ';', '|', tab, whitespace")
@@ -455,6 +456,13 @@ class ColumnMap:
             Unknown key (with the nearest valid one), wrong type, unknown or mismatched unit,
             improper axes, inconsistent header/columns.
         """
+        try:
+            return cls._from_dict(d, key)
+        except (OverflowError, RecursionError):
+            raise ConfigError("a value is too large or nested too deeply", key) from None
+
+    @classmethod
+    def _from_dict(cls, d: Mapping[str, Any] | None, key: str) -> "ColumnMap":
         if d is None:
             return cls(key=key)
         if not isinstance(d, Mapping):

@@ -2,11 +2,14 @@
 
 Configs are data: ``yaml.safe_load`` semantics (no Python objects), and in addition no
 aliases/anchors (they can expand a small file into a huge structure) and no explicit
-non-standard tags.  The file size is bounded.
+non-standard tags.  The file size is bounded, and so are the nesting of mappings and lists
+(:data:`MAX_NESTING`), of brackets inside a text value (unit expressions are parsed
+recursively) and the size of integers (every number must fit a float).
 """
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +21,8 @@ __all__ = ["load_config_file", "line_of", "MAX_CONFIG_BYTES"]
 
 #: Larger config files are refused (a config is a few kB).
 MAX_CONFIG_BYTES = 1 << 20
+#: Deepest nesting of mappings and lists, and of brackets in a text value.
+MAX_NESTING = 64
 
 
 def _key_lines(node: yaml.Node, prefix: str, out: dict[str, int]) -> None:
@@ -88,6 +93,7 @@ def load_config_file(path: str | Path) -> tuple[dict[str, Any], dict[str, int]]:
         line = raw[: exc.start].count(b"\n") + 1
         raise ConfigError("not UTF-8 text", source=name, line=line) from None
     try:
+        depth = 0
         for event in yaml.parse(text, Loader=yaml.SafeLoader):
             if isinstance(event, yaml.AliasEvent):
                 raise ConfigError("YAML aliases are not allowed in a config", source=name,
@@ -96,8 +102,22 @@ def load_config_file(path: str | Path) -> tuple[dict[str, Any], dict[str, int]]:
             if tag and not tag.startswith("tag:yaml.org,2002:") and tag != "!":
                 raise ConfigError(f"YAML tag {tag!r} is not allowed in a config", source=name,
                                   line=event.start_mark.line + 1)
+            if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+                depth += 1
+                if depth > MAX_NESTING:
+                    raise ConfigError(f"mappings and lists are nested more than {MAX_NESTING} "
+                                      "levels deep", source=name, line=event.start_mark.line + 1)
+            elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+                depth -= 1
         node = yaml.compose(text, Loader=yaml.SafeLoader)
         data = yaml.safe_load(text)
+    except RecursionError:
+        raise ConfigError("the YAML is nested too deeply", source=name) from None
+    except (ValueError, TypeError, AttributeError, OverflowError, IndexError, KeyError) as exc:
+        # PyYAML's constructors raise these for explicitly tagged values it cannot build
+        # (!!timestamp null, !!int x) and for integers beyond Python's digit limit
+        raise ConfigError("invalid YAML: a value cannot be read as its tag or form says "
+                          f"({type(exc).__name__})", source=name) from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = mark.line + 1 if mark is not None else None
@@ -112,4 +132,33 @@ def load_config_file(path: str | Path) -> tuple[dict[str, Any], dict[str, int]]:
     lines: dict[str, int] = {}
     if node is not None:
         _key_lines(node, "", lines)
+    _check_values(data, name, lines)
     return data, lines
+
+
+def _bracket_depth(text: str) -> int:
+    depth = deepest = 0
+    for ch in text:
+        if ch in "([{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in ")]}":
+            depth = max(0, depth - 1)
+    return deepest
+
+
+def _check_values(data: Any, name: str, key_lines: dict[str, int]) -> None:
+    """Refuse integers too large for a float and texts with brackets nested too deeply."""
+    stack: list[tuple[str, Any]] = [("", data)]
+    while stack:
+        path, value = stack.pop()
+        if isinstance(value, dict):
+            stack.extend((f"{path}.{k}" if path else str(k), v) for k, v in value.items())
+        elif isinstance(value, list):
+            stack.extend((f"{path}[{i}]", v) for i, v in enumerate(value))
+        elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > sys.float_info.max:
+            raise ConfigError(f"{path}: the number {str(value)[:20]}... is too large",
+                              source=name, line=line_of(path, key_lines))
+        elif isinstance(value, str) and _bracket_depth(value) > MAX_NESTING:
+            raise ConfigError(f"{path}: brackets are nested more than {MAX_NESTING} levels deep",
+                              source=name, line=line_of(path, key_lines))

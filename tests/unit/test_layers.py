@@ -18,7 +18,7 @@ LAYERS = {
     "insproc.stats": 1,
     "insproc.timeseries": 2, "insproc.sensors": 2,
     "insproc.nav": 3,
-    "insproc.estimation": 4,
+    "insproc.estimation": 4, "insproc.integrity": 4,
     "insproc.report": 5,
     "insproc.pipeline": 6,
     "insproc.io": 7,
