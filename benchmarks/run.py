@@ -16,6 +16,9 @@ run_filter_cli  the whole `insproc run` process with the filter on that log as C
 smoother    4 h at 200 Hz, 10 Hz filter epochs, 21 states: forward pass into the disk store,
             RTS backward pass and the smoothed IMU-rate trajectory made chunk by chunk (and
             written to CSV, timed apart); peak RSS of the whole process
+batch       the whole `insproc batch` process on 50 simulated 26-s car logs (100 Hz, 1 Hz GNSS,
+            RTS, truth as the reference, --no-plots), on 1 and 2 local worker processes:
+            logs/min and the scaling efficiency (rate with 2 / (2 x rate with 1))
 """
 
 from __future__ import annotations
@@ -262,9 +265,78 @@ def case_smoother(repeat: int) -> dict:
             "smoother_over_forward": best["smoother_s"] / best["forward_s"]}
 
 
+BATCH_LOGS = 50
+BATCH_SCENARIO = """\
+name: batch-car
+seed: 1
+start: {time: 0 s, position: [51.5, -0.1, 50], heading: 30 deg, speed: 0 m/s}
+platform: car
+imu: {rate: 100 Hz, kind: increment, grade: tactical}
+gnss: {rate: 1 Hz, lever_arm: [0.5, -0.3, -1.2], sigma: [0.02, 0.02, 0.04], velocity_sigma: 0.02 m/s}
+segments:
+  - stationary: {duration: 8 s}
+  - accelerate: {speed: 8 m/s, acceleration: 1.0 m/s^2}
+  - turn: {angle: 90 deg, rate: 15 deg/s}
+  - cruise: {duration: 3 s}
+"""
+
+
+def _batch_fleet() -> Path:
+    """50 short simulated car logs (one folder each, as `insproc simulate` writes), made once."""
+    import yaml
+
+    from insproc.cli.common import scenario_error_loader
+    from insproc.io.csv import write_gnss, write_imu, write_trajectory
+    from insproc.pipeline.scenario import resolve_scenario, run_scenario
+
+    root = DATA / "batch_logs"
+    scen = resolve_scenario(yaml.safe_load(BATCH_SCENARIO))
+    for k in range(BATCH_LOGS):
+        folder = root / f"car-{k:02d}"
+        if (folder / "truth.csv").exists():
+            continue
+        folder.mkdir(parents=True, exist_ok=True)
+        sim = run_scenario(scen, k + 1, load_errors=scenario_error_loader)
+        write_imu(sim.imu, folder / "imu.csv")
+        write_gnss(sim.gnss, folder / "gnss.csv")
+        write_trajectory(sim.truth, folder / "truth.csv")
+    (DATA / "batch_base.yaml").write_text("imu: {grade: tactical}\ngnss: {lever_arm: [0.5, -0.3, -1.2]}\n")
+    return root
+
+
+def case_batch(repeat: int) -> dict:
+    """`insproc batch` on 50 short logs with 1 and 2 worker processes (each run redoes every log)."""
+    import shutil
+    import statistics
+
+    logs = _batch_fleet()
+    out: dict = {"logs": BATCH_LOGS, "log_duration_s": 26.0, "cpus": os.cpu_count()}
+    for workers in (1, 2):
+        outroot = DATA / f"batch_out_{workers}"
+        cmd = [sys.executable, "-m", "insproc.cli.main", "batch", str(logs), "--config",
+               str(DATA / "batch_base.yaml"), "-o", str(outroot), "--jobs", str(workers),
+               "--no-plots", "--force", "--quiet", "--json"]
+        best, doc = None, None
+        for _ in range(max(1, repeat)):
+            t0 = time.perf_counter()
+            proc = subprocess.run(cmd, check=True, capture_output=True, text=True)
+            seconds = time.perf_counter() - t0
+            if best is None or seconds < best:
+                best, doc = seconds, json.loads(proc.stdout)
+        assert doc["counts"]["ok"] == BATCH_LOGS, doc["counts"]
+        shutil.rmtree(outroot, ignore_errors=True)
+        walls = [r["wall_s"] for r in doc["logs"]]
+        out[f"workers_{workers}_seconds"] = best
+        out[f"workers_{workers}_logs_per_min"] = 60.0 * BATCH_LOGS / best
+        out[f"workers_{workers}_median_log_s"] = statistics.median(walls)
+        out[f"workers_{workers}_first_log_s"] = max(walls)  # a fresh worker: imports, kernel cache
+    out["scaling_efficiency"] = out["workers_2_logs_per_min"] / (2 * out["workers_1_logs_per_min"])
+    return out
+
+
 CASES = {"strapdown": case_strapdown, "csv_read": case_csv_read, "run_cli": case_run_cli,
          "simulate": case_simulate, "forward": case_forward, "run_filter_cli": case_run_filter_cli,
-         "smoother": case_smoother}
+         "smoother": case_smoother, "batch": case_batch}
 
 
 def run_case_in_child(name: str, repeat: int) -> dict:
@@ -285,7 +357,7 @@ def main() -> None:
     if args.case:
         result = CASES[args.case](args.repeat)
         # run_cli measures the insproc process it starts; the others measure themselves.
-        who = resource.RUSAGE_CHILDREN if args.case in ("run_cli", "run_filter_cli") else resource.RUSAGE_SELF
+        who = resource.RUSAGE_CHILDREN if args.case in ("run_cli", "run_filter_cli", "batch") else resource.RUSAGE_SELF
         result["peak_rss_mb"] = resource.getrusage(who).ru_maxrss / 1024.0
         print(json.dumps(result))
         return
@@ -315,6 +387,10 @@ def main() -> None:
     print(f"{'forward 4 h':<12} {m['forward_s']:9.3f} {m['forward_epochs_per_s']:16,.0f} ep/s {m['peak_rss_mb']:8.0f} MB")
     print(f"{'smoother 4 h':<12} {m['smoother_s']:9.3f} {m['smoother_over_forward']:17.2f} x fwd "
           f"(backward {m['backward_s']:.2f} s; store {m['store_mb']:.0f} MB; CSV write {m['write_csv_s']:.1f} s)")
+    b = results["batch"]
+    print(f"{'batch 50':<12} {b['workers_1_seconds']:9.3f} {b['workers_1_logs_per_min']:14,.1f} logs/min "
+          f"(1 worker); {b['workers_2_seconds']:.3f} s, {b['workers_2_logs_per_min']:,.1f} logs/min "
+          f"(2 workers); scaling efficiency {b['scaling_efficiency']:.2f}")
     print(f"(1 h at 200 Hz = {int(RATE_HZ * DURATION_S):,} epochs; CSV read / strapdown time = "
           f"{c['seconds'] / s['seconds']:.2f}; written to {RESULTS.relative_to(HERE.parent)})")
 

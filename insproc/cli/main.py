@@ -17,6 +17,7 @@ from insproc.errors import InsprocError
 
 COMMANDS = {
     "align": "insproc.cli.commands.align:align_command",
+    "batch": "insproc.cli.commands.batch:batch_command",
     "check": "insproc.cli.commands.check:check_command",
     "run": "insproc.cli.commands.run:run_command",
     "config": "insproc.cli.commands.config:config_group",

@@ -87,6 +87,12 @@ def decimate_index(y: np.ndarray, max_points: int = MAX_POINTS) -> np.ndarray:
     return np.unique(np.concatenate(parts))
 
 
+def _layout(fig) -> None:
+    """Fixed margins for the report's figures.  (tight_layout draws the whole figure once
+    more to measure it: that doubled the time of a report.)"""
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.08, top=0.9, hspace=0.45, wspace=0.28)
+
+
 def render_png(fig, dpi: int | None = None) -> bytes:
     """PNG bytes of a figure, drawn by the Agg canvas."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -174,7 +180,7 @@ def track_map_figure(fig, trajectory, gnss=None, outages: Sequence[tuple[float, 
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
+    _layout(fig)
     return fig
 
 
@@ -206,7 +212,7 @@ def navigation_figure(fig, trajectory, outages: Sequence[tuple[float, float]] = 
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="upper right", ncol=4)
     ax.set_xlabel(_time_label(t0))
-    fig.tight_layout()
+    _layout(fig)
     return fig
 
 
@@ -259,7 +265,7 @@ def error_figure(fig, comparison, quantity: str = "position", t0: float | None =
         if i == 0:
             ax.set_title(title)
     ax.set_xlabel(_time_label(t0))
-    fig.tight_layout()
+    _layout(fig)
     return fig
 
 
@@ -282,7 +288,7 @@ def horizontal_error_figure(fig, comparison, t0: float | None = None):
     ax.set_ylim(bottom=0.0)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="upper right")
-    fig.tight_layout()
+    _layout(fig)
     return fig
 
 
@@ -325,7 +331,7 @@ def bias_figure(fig, states: Mapping[str, Any], outages: Sequence[tuple[float, f
             if row == 1:
                 ax.set_xlabel(_time_label(t0))
     fig.suptitle("Estimated IMU biases (body axes FRD) with ±3σ")
-    fig.tight_layout()
+    _layout(fig)
     return fig
 
 
@@ -371,7 +377,7 @@ def innovations_figure(fig, innovations: Mapping[str, Any], t0: float | None = N
         if row == 0:
             ax.set_title("Normalised innovations (innovation / predicted sigma; ±3 dashed)")
     ax.set_xlabel(_time_label(t0))
-    fig.tight_layout()
+    _layout(fig)
     return fig
 
 
@@ -413,5 +419,5 @@ def events_figure(fig, events: Sequence[Mapping[str, Any]], t_range: tuple[float
     ax.set_title("Integrity events by sensor and severity")
     ax.grid(True, axis="x", alpha=0.3)
     ax.legend(fontsize=8, loc="upper right", ncol=3)
-    fig.tight_layout()
+    _layout(fig)
     return fig
