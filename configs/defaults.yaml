@@ -3,10 +3,12 @@
 # Values may carry units (`lever_arm: 0, -5, 0 cm`, `start: 10 s`);
 # a bare number is taken in the unit given in the comment.
 imu:
-  # IMU log (CSV per the data contract, or any CSV with imu.format)
+  # IMU log (CSV per the data contract, or any CSV with imu.format, or an MCAP: then GNSS and magnetometer come from it too unless given)
   file: null
   # column map for a foreign IMU CSV layout (columns, units, axes, time)
   format: null
+  # MCAP input: topic of the IMU messages (sensor_msgs/msg/Imu); null: the one topic of that type
+  topic: null
   # IMU grade preset (noise model of the filter): marine, aviation, intermediate, tactical, consumer
   grade: null
   # IMU error spec in datasheet units (accelerometer:/gyroscope: sections), overriding the grade
@@ -18,6 +20,10 @@ gnss:
   file: null
   # column map for a foreign GNSS CSV layout
   format: null
+  # MCAP input: topic of the GNSS fixes (sensor_msgs/msg/NavSatFix or foxglove.LocationFix); null: the one topic of such a type; none: no GNSS from the MCAP
+  topic: null
+  # MCAP input: topic of the GNSS velocities (geometry_msgs/msg/TwistWithCovarianceStamped, ENU), matched to the fixes by time stamp; null: none
+  velocity_topic: null
   # antenna position from the IMU, body FRD [m]
   lever_arm: [0.0, 0.0, 0.0]
   # use GNSS positions in the filter
@@ -37,6 +43,8 @@ mag:
   file: null
   # column map for a foreign magnetometer CSV layout
   format: null
+  # MCAP input: topic of the magnetometer messages (sensor_msgs/msg/MagneticField); null: the one topic of that type; none: no magnetometer from the MCAP
+  topic: null
   # use magnetic heading updates in the filter
   heading: false
   # magnetic declination [deg], east positive
@@ -53,6 +61,9 @@ mag:
   intensity_tolerance: 0.05
   # alignment anomaly test: largest difference of the measured dip from the model's inclination [deg]
   dip_tolerance: 3.0
+integrity:
+  # input checks before the run (insproc check): faulty samples are excluded (the strapdown bridges the IMU's), the findings go to integrity.json
+  input_checks: true
 alignment:
   # fine alignment after the coarse one: a quasi-stationary Kalman filter with zero-velocity, zero-position and zero-angular-rate updates over the stationary start refines roll, pitch, heading and the biases
   fine: true
@@ -136,6 +147,14 @@ nhc:
   turn_sigma: null
   # no constraint below this speed [m/s]
   min_speed: 0.5
+odometry:
+  # MCAP input: topic of the wheel odometry (nav_msgs/msg/Odometry); null: the one topic of that type; none: not read
+  topic: null
+mcap:
+  # MCAP input: GNSS sigmas from the messages' covariances (message; an absent or all-zero covariance gives gnss.sigma) or always from the config (ignore: gnss.sigma, gnss.velocity_sigma)
+  gnss_covariance: message
+  # MCAP input: sensor time from the messages' header.stamp (header) or from the MCAP log time (log) [s, Unix time]
+  time: header
 output:
   # trajectory output rate [Hz]; default: the IMU rate
   rate: null

@@ -14,6 +14,7 @@ ImuData     IMU samples: rates (omega_ib_b, f_ib_b) or increments (dtheta, dv)
 GnssData    GNSS antenna positions, optional velocities, sigmas and fix quality
 MagData     magnetometer flux density in b
 Trajectory  navigation solution: position, velocity, attitude, optional sigmas
+OdometryData  vehicle-frame velocity from wheel odometry
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ __all__ = [
     "GnssData",
     "MagData",
     "Trajectory",
+    "OdometryData",
     "first_invalid_row",
 ]
 
@@ -372,3 +374,37 @@ class Trajectory(_Series):
 def field_names(cls: type) -> list[str]:
     """Names of a container's dataclass fields (for generic I/O code)."""
     return [f.name for f in fields(cls)]
+
+
+@dataclass(frozen=True, eq=False)
+class OdometryData(_Series):
+    """Vehicle odometry: the velocity of the vehicle frame, resolved in it (FRD).
+
+    Parameters
+    ----------
+    time : (n,) float64
+        Measurement time [s].
+    v_b : (n, 3) float64
+        Velocity of the vehicle reference point w.r.t. Earth, resolved in the vehicle's
+        forward-right-down axes [m/s]; a wheel-speed source fills forward only (right and
+        down NaN).
+    sigma_v_b : (n, 3) float64, optional
+        1-sigma of ``v_b`` [m/s]; NaN where absent.
+    omega_b : (n, 3) float64, optional
+        Angular rate of the vehicle frame, FRD [rad/s]; NaN where absent.
+    source : str, optional
+        Where the data came from, for messages.
+    """
+
+    time: np.ndarray
+    v_b: np.ndarray
+    sigma_v_b: np.ndarray | None = None
+    omega_b: np.ndarray | None = None
+    source: str | None = field(default=None, compare=False)
+
+    _optional = ("sigma_v_b", "omega_b")
+    _nan_ok = ("v_b", "sigma_v_b", "omega_b")
+    _shapes = {"v_b": (3,), "sigma_v_b": (3,), "omega_b": (3,)}
+
+    def __post_init__(self) -> None:
+        self._validate()

@@ -153,6 +153,11 @@ def run_record(config_path: str | None, config: RunConfig, inputs: dict[str, dic
     return json.dumps(_jsonable(record), indent=2, allow_nan=False, default=str) + "\n"
 
 
+def json_text(record) -> str:
+    """A JSON document of a record (NaN and infinities as null)."""
+    return json.dumps(_jsonable(record), indent=2, allow_nan=False, default=str) + "\n"
+
+
 def scenario_error_loader(errors: dict):
     """A scenario's ``imu: {grade, errors}`` -> ImuErrorSpec (the grade preset, overridden)."""
     from insproc.sensors.grades import spec_from_dict

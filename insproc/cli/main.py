@@ -16,9 +16,11 @@ from insproc import __version__
 from insproc.errors import InsprocError
 
 COMMANDS = {
+    "allan": "insproc.cli.commands.allan:allan_command",
     "align": "insproc.cli.commands.align:align_command",
     "batch": "insproc.cli.commands.batch:batch_command",
     "check": "insproc.cli.commands.check:check_command",
+    "convert": "insproc.cli.commands.convert:convert_command",
     "run": "insproc.cli.commands.run:run_command",
     "config": "insproc.cli.commands.config:config_group",
     "simulate": "insproc.cli.commands.simulate:simulate_command",

@@ -39,11 +39,12 @@ from insproc.estimation.states import CROSS_COUPLING_INDEX, INS15, StateLayout
 from insproc.nav.increments import compute_increments
 from insproc.nav.mechanization import NavState, ned_kernel
 from insproc.sensors.spec import ImuErrorSpec
-from insproc.timeseries import GnssData, ImuData, MagData, Trajectory
+from insproc.timeseries import GnssData, ImuData, MagData, OdometryData, Trajectory
 
 __all__ = ["FilterSettings", "ForwardResult", "run_forward", "MEASUREMENT_TYPES", "euler_sigma"]
 
-MEASUREMENT_TYPES = ("gnss_pos", "gnss_vel", "zupt", "zaru", "zero_pos", "nhc", "mag_heading")
+MEASUREMENT_TYPES = ("gnss_pos", "gnss_vel", "zupt", "zaru", "zero_pos", "nhc", "mag_heading",
+                     "odometry")
 
 
 @dataclass(frozen=True)
@@ -61,8 +62,9 @@ class FilterSettings:
     gate_probability : float or None
         Chi-square gate of every update (None: accept all).
     max_rejections : int
-        After this many consecutive rejected GNSS position updates the next one is accepted
-        anyway (the filter may have diverged in an outage rather than the GNSS being wrong).
+        After this many consecutive rejected GNSS position (or velocity) updates the next one
+        is accepted anyway (the filter may have diverged in an outage rather than the GNSS
+        being wrong; with the velocities refused for good a diverged heading never recovers).
     l_ba_b : (3,) GNSS antenna lever arm, body FRD [m].
     gnss_position, gnss_velocity : bool
         Use these GNSS measurements.
@@ -92,6 +94,11 @@ class FilterSettings:
     l_bv_b : (3,) lever arm from the IMU to the vehicle reference point (rear axle) [m]
     C_b_v : (3, 3) IMU-to-vehicle rotation (mounting)
     mag_heading : bool; declination [rad]; mag_sigma [rad]
+    odometry : bool
+        Odometry updates (``run_forward(odometry=...)``): the vehicle-frame velocity of the
+        reference point at ``l_bv_b``, through the mounting ``C_b_v``.
+    odometry_sigma : [m/s] where the odometry data has none; odometry_components: which of
+        x, y, z to use; odometry_scale_factor: known odometer scale-factor error [-]
     hold_height : bool
         Hold the vertical channel in the strapdown (for runs with no height aiding at all).
     noise_scale : float
@@ -135,9 +142,19 @@ class FilterSettings:
     mag_heading: bool = False
     declination: float = 0.0
     mag_sigma: float = np.radians(2.0)
+    odometry: bool = False
+    odometry_sigma: float = 0.05
+    odometry_components: tuple = ("x",)
+    odometry_scale_factor: float = 0.0
     hold_height: bool = False
     noise_scale: float = 1.0
     coning_sculling: bool = True
+
+
+#: A GNSS position after this long without an accepted one is taken as re-acquisition: it is
+#: accepted with the covariance inflated to fit it, rather than gated against a prior that a
+#: poor model may have made overconfident in the outage [s].
+REACQUIRE_AFTER_S = 10.0
 
 
 @dataclass
@@ -289,6 +306,7 @@ def run_forward(
     gnss: GnssData | None = None,
     mag: MagData | None = None,
     stationary: np.ndarray | None = None,
+    odometry: OdometryData | None = None,
     on_progress: Callable[[int, int], None] | None = None,
     store=None,
     keep_trajectory: bool = True,
@@ -306,6 +324,8 @@ def run_forward(
         Antenna solutions; epochs outside the IMU span are ignored.
     mag : MagData, optional
         Magnetometer samples (for ``settings.mag_heading``).
+    odometry : OdometryData, optional
+        Vehicle-frame velocities (for ``settings.odometry``), at most one per filter interval.
     stationary : (n,) bool, optional
         Per IMU sample: the body is at rest (from a detector); drives ZUPT/ZARU/zero-position.
     on_progress : callable(done, total), optional
@@ -347,6 +367,14 @@ def run_forward(
         step = max(1, int(round(settings.interval / max(np.median(np.diff(mag.time)), 1e-9))))
         m_sel, m_idx = m_sel[::step], m_idx[::step]
         marks.append(m_idx)
+    o_idx = np.empty(0, dtype=int)
+    if odometry is not None and settings.odometry and len(odometry):
+        oko = (odometry.time > t[0]) & (odometry.time <= t[-1])
+        o_sel = np.flatnonzero(oko)
+        o_idx = np.searchsorted(t, odometry.time[o_sel], side="left")
+        step = max(1, int(round(settings.interval / max(np.median(np.diff(odometry.time)), 1e-9))))
+        o_sel, o_idx = o_sel[::step], o_idx[::step]
+        marks.append(o_idx)
     events = np.unique(np.concatenate([np.asarray(x, dtype=int) for x in marks]))
     events = events[(events > 0) & (events < n)]
 
@@ -427,6 +455,8 @@ def run_forward(
     g_ptr = 0
     m_ptr = 0
     rejections = 0
+    vel_rejections = 0
+    last_pos_time = float(t[0])
     zero_ref = None
     cur = 0
     progress_every = max(1, events.size // 200)
@@ -439,6 +469,8 @@ def run_forward(
         needs |= np.isin(events, g_idx) | np.isin(events, m_idx)
         if stationary is not None and (settings.zupt or settings.zaru or settings.zero_position):
             needs |= stationary[events]
+    needs |= np.isin(events, o_idx)
+    o_ptr = 0
     plain_end = np.empty(events.size, dtype=np.int64)  # first index >= k that needs Python
     nxt = events.size
     for k in range(events.size - 1, -1, -1):
@@ -523,15 +555,31 @@ def run_forward(
                     m_vel = meas.gnss_velocity(p_g[0], p_g[2], v_g, C, w_b, gnss.v_ea_n[j],
                                                sv * scale, l_ba, lay)
             if m_pos is not None:
-                gate = settings.gate_probability if rejections < settings.max_rejections else None
+                reacquire = tg - last_pos_time > REACQUIRE_AFTER_S
+                gate = settings.gate_probability \
+                    if rejections < settings.max_rejections and not reacquire else None
+                if reacquire and settings.gate_probability is not None:
+                    # the GNSS comes back after an outage: an inconsistent fix then says
+                    # rather that the filter diverged (a poor model in the outage) than that
+                    # the GNSS failed.  Inflate the covariance (once: the fix is then
+                    # accepted) until this fix is consistent with it, so that it and the next
+                    # ones correct attitude and velocity too.  (After max_rejections refusals
+                    # in a row the next fix is accepted as it is.)
+                    probe = _update(x, P, m_pos, settings.gate_probability, tg)
+                    limit = kalman.chi2_threshold(settings.gate_probability, m_pos.z.shape[0])
+                    if not probe.accepted and np.isfinite(probe.nis) and probe.nis > limit:
+                        P = P * min(probe.nis / limit, 1e4)
                 res = _update(x, P, m_pos, gate, tg)
                 innov.add(tg, m_pos, res)
                 rejections = 0 if res.accepted else rejections + 1
                 if res.accepted:
                     x, P, updated = res.x, res.P, True
+                    last_pos_time = tg
             if m_vel is not None:
-                res = _update(x, P, m_vel, settings.gate_probability, tg)
+                gate = settings.gate_probability if vel_rejections < settings.max_rejections else None
+                res = _update(x, P, m_vel, gate, tg)
                 innov.add(tg, m_vel, res)
+                vel_rejections = 0 if res.accepted else vel_rejections + 1
                 if res.accepted:
                     x, P, updated = res.x, res.P, True
         te = t[e]
@@ -577,6 +625,19 @@ def run_forward(
             m_ptr += 1
             m = meas.magnetic_heading(C, mag.m_b[j], settings.declination, settings.mag_sigma, lay)
             x, P, updated = _apply(x, P, m, settings.gate_probability, mag.time[j], innov, updated)
+        # 3d. odometry: the vehicle-frame velocity of the reference point
+        while o_ptr < o_idx.size and o_idx[o_ptr] == e:
+            j = o_sel[o_ptr]
+            o_ptr += 1
+            so = settings.odometry_sigma
+            if odometry.sigma_v_b is not None and np.all(np.isfinite(odometry.sigma_v_b[j])) \
+                    and np.all(odometry.sigma_v_b[j] > 0):
+                so = odometry.sigma_v_b[j]
+            m = meas.odometry_velocity(vel, C, w_b, C_b_v, l_bv, odometry.v_b[j], so, lay,
+                                       settings.odometry_components,
+                                       scale_factor=settings.odometry_scale_factor)
+            x, P, updated = _apply(x, P, m, settings.gate_probability, odometry.time[j], innov,
+                                   updated)
         # 4. closed-loop feedback (eqs. 91-93)
         if updated:
             L, lam, h, v_new, C_new = apply_correction(pos[0], pos[1], pos[2], vel, C, x, lay)

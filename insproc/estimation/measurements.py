@@ -52,6 +52,7 @@ __all__ = [
     "zero_position",
     "zaru",
     "nhc",
+    "odometry_velocity",
     "magnetic_heading",
     "heading_constraint",
     "height_constraint",
@@ -64,6 +65,8 @@ __all__ = [
 
 #: Components of the vehicle-frame velocity that the non-holonomic constraints can use.
 NHC_COMPONENTS = ("y", "z")
+#: Components of the vehicle-frame velocity that odometry can measure.
+ODOMETRY_COMPONENTS = ("x", "y", "z")
 #: magnetic_heading returns None below this ratio of horizontal to total field (the heading
 #: is then ill-conditioned: inclination above ~84 deg, or a strong local anomaly).
 MIN_HORIZONTAL_FIELD_RATIO = 0.1
@@ -572,6 +575,88 @@ def nhc(v_eb_n: np.ndarray, C_b_n: np.ndarray, omega_ib_b: np.ndarray, C_b_v: np
         Hf[:, sl["mount"]] = skew(v_v)
     sig = np.array([sig_all[c] for c in comps])
     return Measurement("nhc", -v_v[rows], Hf[rows], np.diag(sig * sig), comps)   # eq. 101
+
+
+def odometry_velocity(v_eb_n: np.ndarray, C_b_n: np.ndarray, omega_ib_b: np.ndarray,
+                      C_b_v: np.ndarray, l_bv_b: np.ndarray, v_ev_v_measured, sigma,
+                      layout: StateLayout, components: tuple[str, ...] = ("x",), *,
+                      scale_factor: float = 0.0, L_b: float | None = None) -> Measurement | None:
+    """Odometry: the measured velocity of the vehicle reference point, vehicle frame.
+
+    Wheel odometry (Groves 2015 sec. VI; book sec. 6.3) measures the speed of the vehicle
+    reference point (the wheel axle at lever arm ``l_bv_b`` from the IMU) along the vehicle's
+    forward axis, and a planar odometry message its whole velocity in the vehicle frame.  The
+    prediction is that of the non-holonomic constraints (tutorial eq. 100)::
+
+        v_ev_v = C_b_v (C_n_b v_eb_n + omega_eb_b x l_bv_b),
+        omega_eb_b = omega_ib_b - C_n_b omega_ie_n   (omega_ib_b alone if L_b is None)
+
+    with a known odometer scale-factor error ``k``, ``v_measured = (1 + k) v_ev_v``, and
+    ``z = v_measured[components] - (1 + k) v_ev_v[components]`` [m/s].  ``H`` is ``(1 + k)``
+    times the Jacobian of :func:`nhc` (the same rows for x, y and z: velocity, attitude,
+    latitude, gyro bias and scale / cross-coupling, mounting).
+
+    Parameters
+    ----------
+    v_eb_n, C_b_n, omega_ib_b, C_b_v, l_bv_b
+        As for :func:`nhc`.
+    v_ev_v_measured : (3,) array_like
+        Measured velocity of the reference point, vehicle frame FRD [m/s]; NaN where the
+        odometer does not measure (a wheel speed: y and z NaN).
+    sigma : float or (3,) array_like
+        1-sigma per component [m/s].
+    layout : StateLayout
+    components : tuple of {"x", "y", "z"}
+        Which components to use, in this order; those measured as NaN are left out.
+    scale_factor : float
+        Known odometer scale-factor error ``k`` (e.g. from a calibration) [-].
+    L_b : float, optional
+        INS latitude [rad], for the Earth-rate part of the lever-arm velocity.
+
+    Returns
+    -------
+    Measurement or None
+        ``name="odometry"``, labels = the components used; None when none is measured.
+    """
+    layout = _layout(layout)
+    v = _vec(v_eb_n, "v_eb_n")
+    C = _dcm(C_b_n, "C_b_n")
+    w_b = _vec(omega_ib_b, "omega_ib_b")
+    C_bv = _dcm(C_b_v, "C_b_v")
+    l = _vec(l_bv_b, "l_bv_b")
+    meas_v = np.array(v_ev_v_measured, dtype=float).reshape(-1)
+    if meas_v.shape != (3,) or np.any(np.isinf(meas_v)):
+        raise ValueError(f"v_ev_v_measured must be 3 numbers (NaN where not measured), got {meas_v}")
+    sig3 = _sigmas(sigma, "sigma", 3)
+    k = _scalar(scale_factor, "scale_factor")
+    comps = tuple(components)
+    if not comps or any(c not in ODOMETRY_COMPONENTS for c in comps) or len(set(comps)) != len(comps):
+        raise ValueError(f"components must be a non-empty selection of {ODOMETRY_COMPONENTS} "
+                         f"without repeats, got {components!r}")
+    rows = [i for i in ("xyz".index(c) for c in comps) if np.isfinite(meas_v[i])]
+    if not rows:
+        return None
+    C_nb = C.T
+    w_eb = w_b
+    if L_b is not None:
+        L_b = _scalar(L_b, "L_b")
+        w_ie = earth.earth_rate_ned(L_b)
+        w_eb = w_b - C_nb @ w_ie
+    v_v = C_bv @ (C_nb @ v + _cross3(w_eb, l))            # eq. 100
+    Hf = np.zeros((3, layout.size))
+    sl = layout.slices
+    Hf[:, sl["vel"]] = -C_bv @ C_nb
+    Hf[:, sl["att"]] = -C_bv @ C_nb @ skew(v)
+    if L_b is not None:
+        Hf[:, sl["att"]] -= C_bv @ skew(l) @ C_nb @ skew(w_ie)
+        Hf[:, sl["pos"].start] = -C_bv @ skew(l) @ C_nb @ _earth_rate_dL(L_b)
+    _add_gyro_columns(Hf, C_bv @ skew(l), w_b, layout)
+    if "mount" in layout:
+        Hf[:, sl["mount"]] = skew(v_v)
+    z = meas_v[rows] - (1.0 + k) * v_v[rows]
+    sig = sig3[rows]
+    return Measurement("odometry", z, (1.0 + k) * Hf[rows], np.diag(sig * sig),
+                       tuple("xyz"[i] for i in rows))
 
 
 # --------------------------------------------------------------------------------------------

@@ -113,7 +113,14 @@ class InputCheckThresholds:
     stuck_min_duration : float [s]
         A channel repeating one value for at least this long (and ``stuck_min_samples``) is stuck.
     stuck_min_samples : int
-        ... and for at least this many samples.
+        ... and for at least this many samples,
+    stuck_context : float [s]
+        ... and improbably long for the channel's repeat rate over this span around it,
+    stuck_chance : float [-]
+        ... that is, less likely than this by chance.
+    stuck_noiseless : float [-]
+        A channel whose samples repeat the previous one this often over the whole log has no
+        noise to speak of (error-free simulation, very coarse quantization): no stuck test.
     zero_min_samples : int
         Consecutive all-zero accelerometer (or magnetometer) samples that are a null output.
     repeated_min_count : int
@@ -136,6 +143,9 @@ class InputCheckThresholds:
         Motion envelope of the constant-velocity prediction (logs without velocities).
     gnss_outlier_window : float [s]
         Longest burst of outliers after which the track must return.
+    gnss_max_test_gap : float [s]
+        Epochs further apart are not tested against each other (an outage: the velocities'
+        integral across it is not a prediction).
     gnss_min_sats : int
         Fewer satellites are a fix-quality drop.
     mag_intensity_tolerance : float [-]
@@ -151,6 +161,9 @@ class InputCheckThresholds:
     jitter_tolerance: float = 0.05
     stuck_min_duration: float = 1.0
     stuck_min_samples: int = 10
+    stuck_context: float = 2.0
+    stuck_chance: float = 1e-9
+    stuck_noiseless: float = 0.9
     zero_min_samples: int = 2
     repeated_min_count: int = 10
     repeated_chance_factor: float = 10.0
@@ -161,6 +174,7 @@ class InputCheckThresholds:
     gnss_min_jump: float = 1.0
     gnss_max_accel: float = 5.0
     gnss_outlier_window: float = 10.0
+    gnss_max_test_gap: float = 5.0
     gnss_min_sats: int = 4
     mag_intensity_tolerance: float = 0.15
     max_events_per_kind: int = 50
@@ -341,8 +355,9 @@ def _time_checks(time: np.ndarray, sensor: str, th: InputCheckThresholds,
                and abs(dt[i] / m - 1.0) <= th.rate_change_tolerance for a, b, m, margin in changed):
             continue
         missing = _samples_in(float(dt[i]), nominal, 2, 10 ** 15) - 1
+        # a GNSS log without epochs for a while is an outage, not bad data (the filter coasts)
         events.append(_event(
-            sensor, "time", t0, t1, "gap", "warning", "bridged",
+            sensor, "time", t0, t1, "gap", "info" if sensor == "gnss" else "warning", "bridged",
             f"no samples for {dt[i]:.6g} s (about {missing} missing at {_ms(nominal)})", missing))
     # jitter: the spread of the regular intervals
     regular = dt[dt <= th.gap_factor * nominal]
@@ -398,13 +413,47 @@ def _nan_events(t: np.ndarray, x: np.ndarray, names: Sequence[str], sensor: str)
 
 
 def _stuck_spans(t: np.ndarray, x: np.ndarray, th: InputCheckThresholds) -> list[tuple[int, int]]:
-    """(first, last) sample of each run of one repeated value long enough to be stuck."""
+    """(first, last) sample of each run of one repeated value long enough to be stuck.
+
+    Long enough: ``stuck_min_samples`` and ``stuck_min_duration``, and improbable for this
+    channel: a coarsely quantized sensor at rest repeats its value for a long time by
+    itself, so the run must be unlikely (``p^length < stuck_chance``) at the rate ``p`` at
+    which the channel repeats that same value in the ``stuck_context`` seconds around the
+    run (or any value, where the value is rare there).
+    """
     if x.size < 2:
         return []
+    same = _same(x)
+    p_log = float(np.mean(same))
+    if p_log >= th.stuck_noiseless:
+        return []           # error-free (simulated) or very coarsely quantized data
     out = []
-    for s, e in zip(*_runs(_same(x))):
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    ctx = max(1, int(round(th.stuck_context / max(dt, 1e-12))))
+    for s, e in zip(*_runs(same)):
         first, last = int(s), int(e) + 1
-        if last - first + 1 >= th.stuck_min_samples and t[last] - t[first] >= th.stuck_min_duration:
+        length = last - first + 1
+        if length < th.stuck_min_samples or t[last] - t[first] < th.stuck_min_duration:
+            continue
+        # the rate at which this very value repeats itself nearby (a quantized value near
+        # zero stays put far more often than the channel's values on average)
+        v = x[first]
+        stays = []
+        for a, b in ((max(0, first - ctx), first), (last + 1, min(x.size, last + 1 + ctx))):
+            seg = x[a:b]
+            if seg.size > 1:
+                at = seg[:-1] == v
+                stays.append((np.count_nonzero(at & (seg[1:] == v)), np.count_nonzero(at)))
+        n_at = sum(c for _, c in stays)
+        if n_at >= 20:
+            p = sum(k for k, _ in stays) / n_at
+        else:
+            around = np.r_[same[max(0, first - ctx):first], same[last:last + ctx]]
+            p = float(np.mean(around)) if around.size else 0.5
+        # never below the channel's repeat rate over the whole log (error-free or coarsely
+        # quantized data repeat everywhere: a repeat is then no evidence of a fault)
+        p = float(np.clip(max(p, p_log), 1e-3, 0.999))
+        if (length - 1) * np.log(p) < np.log(th.stuck_chance):
             out.append((first, last))
     return out
 
@@ -428,11 +477,21 @@ def _stuck_and_zero(t: np.ndarray, x: np.ndarray, names: Sequence[str], triad: s
                                  "excluded", f"all {triad} channels output exactly 0 for "
                                  f"{e - s + 1} samples ({t[e] - t[s]:.6g} s): a null output",
                                  e - s + 1))
+    with np.errstate(invalid="ignore"):
+        scale = float(np.nanmax(np.abs(x))) if np.isfinite(x).any() else 0.0
+    alive_tol = 1e-6 * scale     # rounding or slow physics of error-free data: not sensor noise
     for j, name in enumerate(names):
+        others = [k for k in range(x.shape[1]) if k != j]
         for s, e in _stuck_spans(t, x[:, j], th):
             if any(zs <= s and e <= ze for zs, ze in zero_spans):
                 continue
-            events.append(_event(sensor, name, float(t[s]), float(t[e]), "stuck", "error", "flagged",
+            # one channel frozen while its triad lives; all frozen together is a sensor at
+            # rest without noise (error-free data) or a frozen record (repeated_sample)
+            seg = x[s:e + 1][:, others]
+            seg = seg[np.all(np.isfinite(seg), axis=1)]
+            if others and (seg.shape[0] < 2 or not np.any(np.ptp(seg, axis=0) > alive_tol)):
+                continue
+            events.append(_event(sensor, name, float(t[s]), float(t[e]), "stuck", "error", "excluded",
                                  f"{name} repeats {_show(float(x[s, j]), unit)} for {e - s + 1} "
                                  f"samples ({t[e] - t[s]:.6g} s)", e - s + 1))
     return events
@@ -739,7 +798,8 @@ class _JumpTest:
             allowance[cv] = (0.5 * self.th.gnss_max_accel * (self.t[kc] - self.t[jc])
                              * (self.t[kc] - self.t[jpc]))
         e = d - pred
-        testable = use_v | (jp >= 0)
+        # across a long gap (an outage) the prediction is not good enough to test against
+        testable = (use_v | (jp >= 0)) & (self.t[k] - self.t[j] <= self.th.gnss_max_test_gap)
         with np.errstate(divide="ignore", invalid="ignore"):
             z2 = np.sum(e ** 2 / np.maximum(var, 1e-12), axis=1)
         size = np.linalg.norm(e, axis=1)

@@ -1060,13 +1060,19 @@ def write_trajectory(traj, path: str | os.PathLike[str]) -> None:
     pieces = traj.chunks() if hasattr(traj, "chunks") else [traj]
     with atomic_write(path, "wb") as handle:
         for k, piece in enumerate(pieces):
-            frame = pl.DataFrame({name: pl.Series(name, np.asarray(col, float))
+            frame = pl.DataFrame({name: pl.Series(name, _column_values(col))
                                   for name, col in _trajectory_columns(piece).items()})
             try:
                 frame.write_csv(handle, include_header=k == 0, line_terminator="\n")
             except OSError as exc:
                 raise DataError(f"cannot write {_source_name(path)!r}: {exc.strerror or exc}",
                                 _source_name(path)) from None
+
+
+def _column_values(col) -> np.ndarray:
+    """float64, except integer columns (such as ``status``), which stay integers."""
+    a = np.asarray(col)
+    return a.astype(np.int64) if np.issubdtype(a.dtype, np.integer) else a.astype(float)
 
 
 def _trajectory_columns(traj: Trajectory) -> dict[str, Any]:

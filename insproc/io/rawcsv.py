@@ -57,7 +57,8 @@ from insproc.io.csv import (
     _to_float,
 )
 
-__all__ = ["RawImu", "RawGnss", "RawMag", "read_imu_raw", "read_gnss_raw", "read_mag_raw"]
+__all__ = ["RawImu", "RawGnss", "RawMag", "read_imu_raw", "read_gnss_raw", "read_mag_raw",
+           "repaired_imu", "repaired_gnss"]
 
 #: Neighbouring lines the first and last line are compared with.
 REFERENCE_LINES = 50
@@ -501,3 +502,72 @@ def read_mag_raw(path: str | os.PathLike[str],
         lambda table: [_resolve(table, n, True) for n in MAG_FIELDS], "mag")
     return RawMag(time=si["time"], m_b=np.column_stack([si[f"mag_{x}"] for x in "xyz"]),
                   C_s_b=cm.C_s_b, source=source, events=events)
+
+
+# ------------------------------------------------------------------------------------------
+# repair for a run: what the strict readers refuse, made usable
+
+
+def _in_order(t: np.ndarray, finite: np.ndarray) -> np.ndarray:
+    """Samples to keep: finite, and later than every earlier kept sample (duplicates and
+    samples that go back in time are left out)."""
+    tt = np.where(finite, t, -np.inf)
+    before = np.maximum.accumulate(np.r_[-np.inf, tt[:-1]])
+    return finite & (tt > before)
+
+
+def _time_events(t: np.ndarray, sensor: str, kept: np.ndarray, source: str) -> list[IntegrityEvent]:
+    from insproc.integrity.inputs import check_time
+
+    events = [e for e in check_time(t, sensor=sensor)
+              if e.type in ("nan", "duplicate_time", "time_backwards")]
+    dropped = int(np.count_nonzero(~kept))
+    if dropped:
+        events.append(IntegrityEvent(
+            sensor=sensor, channel="*", t_start=float(np.nanmin(t[~kept])) if np.isfinite(t[~kept]).any() else None,
+            t_end=float(np.nanmax(t[~kept])) if np.isfinite(t[~kept]).any() else None,
+            type="repaired", severity="warning", action="excluded", samples=dropped,
+            detail=f"{source}: {dropped} records left out for the run (non-finite values, repeated "
+                   "or decreasing times); the strapdown bridges the intervals they leave"))
+    return events
+
+
+def repaired_imu(path: str | os.PathLike[str], column_map: Any = None):
+    """An IMU log the strict reader refuses (NaN, repeated or decreasing times) made usable:
+    those records left out, the rest rotated into body axes -> (ImuData, events)."""
+    from insproc.timeseries import ImuData
+
+    raw = read_imu_raw(path, column_map)
+    finite = np.isfinite(raw.time) & np.isfinite(raw.gyro).all(axis=1) & np.isfinite(raw.accel).all(axis=1)
+    keep = _in_order(raw.time, finite)
+    if np.count_nonzero(keep) < 2:
+        raise DataError("fewer than two usable IMU records", source=raw.source)
+    events = list(raw.events) + _time_events(raw.time, "imu", keep, raw.source)
+    bad_values = np.isfinite(raw.time) & ~finite
+    if bad_values.any():
+        events.append(IntegrityEvent(
+            sensor="imu", channel="*", t_start=float(raw.time[bad_values].min()),
+            t_end=float(raw.time[bad_values].max()), type="nan", severity="error",
+            action="excluded", samples=int(bad_values.sum()),
+            detail=f"{int(bad_values.sum())} records with NaN or infinite values"))
+    C = np.asarray(raw.C_s_b, dtype=float)
+    imu = ImuData(time=raw.time[keep], gyro=raw.gyro[keep] @ C.T, accel=raw.accel[keep] @ C.T,
+                  kind=raw.kind, source=raw.source)
+    return imu, events
+
+
+def repaired_gnss(path: str | os.PathLike[str], column_map: Any = None):
+    """A GNSS log the strict reader refuses, made usable (see :func:`repaired_imu`)."""
+    from insproc.timeseries import GnssData
+
+    raw = read_gnss_raw(path, column_map)
+    finite = np.isfinite(raw.time) & np.isfinite(raw.L_a) & np.isfinite(raw.lambda_a) & np.isfinite(raw.h_a)
+    keep = _in_order(raw.time, finite)
+    if not keep.any():
+        raise DataError("no usable GNSS record", source=raw.source)
+    events = list(raw.events) + _time_events(raw.time, "gnss", keep, raw.source)
+    opt = {k: (None if getattr(raw, k) is None else getattr(raw, k)[keep])
+           for k in ("sigma_r_n", "v_ea_n", "sigma_v_n", "num_sats", "fix")}
+    gnss = GnssData(time=raw.time[keep], L_a=raw.L_a[keep], lambda_a=raw.lambda_a[keep],
+                    h_a=raw.h_a[keep], source=raw.source, **opt)
+    return gnss, events

@@ -53,7 +53,7 @@ class Option:
     help : str
         One-line description, with the unit a bare number is taken in.
     kind : str
-        ``path``, ``format``, ``choice``, ``bool``, ``quantity``, ``vector``, ``llh``.
+        ``path``, ``format``, ``choice``, ``bool``, ``quantity``, ``vector``, ``llh``, ``text``.
     unit : str, optional
         For quantities and vectors: the unit a bare number is in; also fixes the dimension.
     choices : tuple of str
@@ -74,13 +74,16 @@ class Option:
 
 
 OPTIONS: tuple[Option, ...] = (
-    Option("imu.file", None, "IMU log (CSV per the data contract, or any CSV with imu.format)", "path"),
+    Option("imu.file", None, "IMU log (CSV per the data contract, or any CSV with imu.format, or an MCAP: then GNSS and magnetometer come from it too unless given)", "path"),
     Option("imu.format", None, "column map for a foreign IMU CSV layout (columns, units, axes, time)", "format"),
+    Option("imu.topic", None, "MCAP input: topic of the IMU messages (sensor_msgs/msg/Imu); null: the one topic of that type", "text"),
     Option("imu.grade", None, "IMU grade preset (noise model of the filter): " + ", ".join(IMU_GRADES), "choice", choices=IMU_GRADES),
     Option("imu.errors", None, "IMU error spec in datasheet units (accelerometer:/gyroscope: sections), overriding the grade", "mapping"),
     Option("imu.coning_sculling", True, "apply coning and sculling compensation to the increments", "bool"),
     Option("gnss.file", None, "GNSS solutions (CSV per the data contract, or with gnss.format)", "path"),
     Option("gnss.format", None, "column map for a foreign GNSS CSV layout", "format"),
+    Option("gnss.topic", None, "MCAP input: topic of the GNSS fixes (sensor_msgs/msg/NavSatFix or foxglove.LocationFix); null: the one topic of such a type; none: no GNSS from the MCAP", "text"),
+    Option("gnss.velocity_topic", None, "MCAP input: topic of the GNSS velocities (geometry_msgs/msg/TwistWithCovarianceStamped, ENU), matched to the fixes by time stamp; null: none", "text"),
     Option("gnss.lever_arm", [0.0, 0.0, 0.0], "antenna position from the IMU, body FRD [m]", "vector", unit="m"),
     Option("gnss.position", True, "use GNSS positions in the filter", "bool"),
     Option("gnss.velocity", True, "use GNSS velocities in the filter (when the file has them)", "bool"),
@@ -90,6 +93,7 @@ OPTIONS: tuple[Option, ...] = (
     Option("gnss.outages", [], "GNSS removed inside these [start, end] windows [s] (evaluation)", "windows"),
     Option("mag.file", None, "magnetometer log (CSV per the data contract, or with mag.format)", "path"),
     Option("mag.format", None, "column map for a foreign magnetometer CSV layout", "format"),
+    Option("mag.topic", None, "MCAP input: topic of the magnetometer messages (sensor_msgs/msg/MagneticField); null: the one topic of that type; none: no magnetometer from the MCAP", "text"),
     Option("mag.heading", False, "use magnetic heading updates in the filter", "bool"),
     Option("mag.declination", 0.0, "magnetic declination [deg], east positive", "quantity", unit="deg"),
     Option("mag.sigma", 2.0, "magnetic heading sigma [deg]", "quantity", unit="deg", minimum=0.0, exclusive_minimum=True),
@@ -98,6 +102,7 @@ OPTIONS: tuple[Option, ...] = (
     Option("mag.declination_source", "auto", "declination of the magnetic heading: wmm (World Magnetic Model at the position and time.date), config (mag.declination), auto (wmm when time.date is given, else config)", "choice", choices=("auto", "wmm", "config")),
     Option("mag.intensity_tolerance", 0.05, "alignment anomaly test: largest relative difference of the measured field magnitude from the model's [-] (0.05 = 5 %)", "quantity", unit="1", minimum=0.0, exclusive_minimum=True),
     Option("mag.dip_tolerance", 3.0, "alignment anomaly test: largest difference of the measured dip from the model's inclination [deg]", "quantity", unit="deg", minimum=0.0, exclusive_minimum=True),
+    Option("integrity.input_checks", True, "input checks before the run (insproc check): faulty samples are excluded (the strapdown bridges the IMU's), the findings go to integrity.json", "bool"),
     Option("alignment.fine", True, "fine alignment after the coarse one: a quasi-stationary Kalman filter with zero-velocity, zero-position and zero-angular-rate updates over the stationary start refines roll, pitch, heading and the biases", "bool"),
     Option("init.position", None, "initial latitude, longitude [deg] and height [m]; default: first GNSS fix", "llh"),
     Option("init.velocity", None, "initial velocity north, east, down [m/s]; default: GNSS velocity or 0", "vector", unit="m/s"),
@@ -136,6 +141,9 @@ OPTIONS: tuple[Option, ...] = (
     Option("nhc.yaw_rate_threshold", 2.865, "skip the lateral constraint above this yaw rate [deg/s] (tyres slip in turns)", "quantity", unit="deg/s", minimum=0.0),
     Option("nhc.turn_sigma", None, "instead of skipping the lateral constraint in turns, raise its sigma by this much per m/s^2 of lateral acceleration [s]", "quantity", unit="s", minimum=0.0),
     Option("nhc.min_speed", 0.5, "no constraint below this speed [m/s]", "quantity", unit="m/s", minimum=0.0),
+    Option("odometry.topic", None, "MCAP input: topic of the wheel odometry (nav_msgs/msg/Odometry); null: the one topic of that type; none: not read", "text"),
+    Option("mcap.gnss_covariance", "message", "MCAP input: GNSS sigmas from the messages' covariances (message; an absent or all-zero covariance gives gnss.sigma) or always from the config (ignore: gnss.sigma, gnss.velocity_sigma)", "choice", choices=("message", "ignore")),
+    Option("mcap.time", "header", "MCAP input: sensor time from the messages' header.stamp (header) or from the MCAP log time (log) [s, Unix time]", "choice", choices=("header", "log")),
     Option("output.rate", None, "trajectory output rate [Hz]; default: the IMU rate", "quantity", unit="Hz", minimum=0.0, exclusive_minimum=True),
     Option("smoother.method", "rts", "backward pass after the forward filter: rts (Rauch-Tung-Striebel; trajectory.csv is then the smoothed solution, forward.csv the forward one) or none", "choice", choices=("rts", "none")),
 )
@@ -286,6 +294,10 @@ def _convert_value(opt: Option, value: Any, base_dir: Path | None, parse_format=
                 f"{value!r} is not one of {', '.join(opt.choices)}", source=key,
                 hint=f"did you mean '{near}'?" if near else None)
         return value
+    if opt.kind == "text":
+        if not isinstance(value, str) or not value.strip():
+            raise ConfigError(f"expected a name, got {value!r}", source=key)
+        return value.strip()
     if opt.kind == "mapping":
         if not isinstance(value, dict):
             raise ConfigError("expected a mapping", source=key)

@@ -37,6 +37,8 @@ class RunInputs:
     imu: ImuData
     gnss: GnssData | None = None
     mag: MagData | None = None
+    #: findings of the readers (insproc.integrity.events.IntegrityEvent), e.g. records left out
+    events: tuple = ()
 
 
 @dataclass
@@ -46,7 +48,8 @@ class RunResult:
     With the filter, ``epochs`` holds the estimated states at the filter epochs and
     ``innovations`` one row per measurement component (see estimation.forward).  With the
     smoother, ``trajectory`` and ``epochs`` are the smoothed ones and ``forward`` is the
-    forward filter's trajectory.
+    forward filter's trajectory.  ``integrity`` (see :func:`integrity_record`) holds the
+    input and solution checks' events and the ``status`` function of the output epochs.
     """
 
     trajectory: Trajectory
@@ -55,6 +58,7 @@ class RunResult:
     epochs: dict | None = None
     innovations: dict | None = None
     forward: Trajectory | None = None
+    integrity: dict | None = None
 
 
 def _antenna_to_body(L_a: float, lambda_a: float, h_a: float, C_b_n: np.ndarray,
@@ -165,6 +169,11 @@ def run(
             f"{config.end if config.end is not None else 'inf'}] s "
             f"(the IMU log covers {inputs.imu.time[0]:.3f} .. {inputs.imu.time[-1]:.3f} s)",
             source=inputs.imu.source, hint="check time.start / time.end against the log's time base")
+    checks = None
+    if config["integrity.input_checks"]:
+        checks = _input_checks(config, imu, inputs.gnss, inputs.mag, inputs.events)
+        imu, gnss_checked, mag_checked = _exclude(checks, imu, inputs.gnss, inputs.mag)
+        inputs = RunInputs(imu=inputs.imu, gnss=gnss_checked, mag=mag_checked, events=inputs.events)
     # GNSS outages (for evaluation) are removed first: neither the alignment nor the initial
     # state may use the epochs inside them
     gnss = inputs.gnss
@@ -192,8 +201,10 @@ def run(
         use_filter = (gnss is not None and len(gnss) > 0) or config["zupt.enabled"] or \
             config["nhc.enabled"] or (config["mag.heading"] and inputs.mag is not None)
     if use_filter:
-        return _run_filter(config, imu, init, init_record, gnss, inputs.mag, every, out_rate,
-                           timings, outage_record, on_progress, store)
+        result = _run_filter(config, imu, init, init_record, gnss, inputs.mag, every, out_rate,
+                             timings, outage_record, on_progress, store)
+        result.integrity = integrity_record(config, checks, result, imu)
+        return result
 
     t1 = _time.perf_counter()
     traj = strapdown(imu, init, mechanization=config.mechanization,
@@ -222,7 +233,138 @@ def run(
         "epochs_per_s": (len(imu) - 1) / timings["strapdown_s"] if timings["strapdown_s"] > 0 else None,
         "timings": timings,
     }
-    return RunResult(trajectory=traj, info=info, stats=stats)
+    result = RunResult(trajectory=traj, info=info, stats=stats)
+    result.integrity = integrity_record(config, checks, result, imu)
+    return result
+
+
+def _input_checks(config: RunConfig, imu: ImuData, gnss: GnssData | None, mag: MagData | None,
+                  extra: tuple = ()):
+    """The input checks of insproc.integrity.inputs on the loaded logs (in the IMU's sensor
+    axes, where a range, a saturation or a stuck channel belongs to one sensor axis)."""
+    from types import SimpleNamespace
+
+    from insproc.integrity.inputs import check_inputs
+
+    C_s_b = np.asarray(getattr(config.imu.format, "C_s_b", np.eye(3)), dtype=float)
+    imu_s = SimpleNamespace(time=imu.time, gyro=imu.gyro @ C_s_b, accel=imu.accel @ C_s_b,
+                            kind=imu.kind, source=imu.source, frame="sensor")
+    try:
+        spec = imu_spec(config)
+    except ConfigError:
+        spec = None
+    position = (config.init.L_b, config.init.lambda_b, config.init.h_b) \
+        if config.init.has_position else None
+    hard = None if config["mag.hard_iron"] is None else np.asarray(config["mag.hard_iron"], float)
+    soft = None if config["mag.soft_iron"] is None else np.asarray(config["mag.soft_iron"], float)
+    if gnss is not None and len(gnss):
+        g = gnss.between(float(imu.time[0]) - 1.0, float(imu.time[-1]) + 1.0)
+        gnss = g if len(g) else None
+    return check_inputs(imu_s, gnss, mag, imu_spec=spec, position=position,
+                        decimal_year=config["time.date"], mag_hard_iron_b=hard, mag_soft_iron=soft,
+                        gnss_sigma_scale=config["gnss.sigma_scale"],
+                        gnss_default_sigma_r_n=config["gnss.sigma"],
+                        gnss_default_sigma_v_n=config["gnss.velocity_sigma"],
+                        extra_events=tuple(extra))
+
+
+def _exclude(checks, imu: ImuData, gnss: GnssData | None, mag: MagData | None):
+    """The logs without the samples the input checks exclude (the strapdown bridges the IMU's)."""
+    from insproc.integrity.inputs import exclusion_mask
+
+    drop = exclusion_mask(checks.events, "imu", imu.time)
+    if drop.any() and np.count_nonzero(~drop) >= 2:
+        imu = imu.take(~drop)
+    if gnss is not None and len(gnss):
+        drop = exclusion_mask(checks.events, "gnss", gnss.time)
+        if drop.any():
+            gnss = gnss.take(~drop)
+    if mag is not None and len(mag):
+        drop = exclusion_mask(checks.events, "mag", mag.time)
+        if drop.any():
+            mag = mag.take(~drop)
+    return imu, gnss, mag
+
+
+_PLATFORM_ENVELOPE = {"car": "car", "pedestrian-foot": "pedestrian", "pedestrian-body": "pedestrian",
+                      "ship": "ship", "aircraft": "aircraft"}
+
+
+def integrity_record(config: RunConfig, checks, result: RunResult, imu: ImuData) -> dict:
+    """Input and solution checks of a finished run (insproc.integrity): the content of
+    integrity.json, and ``status`` (output times -> the status column's values)."""
+    from insproc.integrity.events import events_summary, verdict
+    from insproc.integrity.solution import (ENVELOPES, STATUS_BITS, check_biases,
+                                            check_covariance, check_envelope, check_nis_windows)
+
+    events = list(checks.events) if checks is not None else []
+    platform = _PLATFORM_ENVELOPE.get(str(config.raw.get("platform")), "any")
+    traj = result.trajectory
+    if hasattr(traj, "thin"):
+        traj = traj.thin(max(1, len(traj) // 50000) * traj.every)
+    solution = check_envelope(traj.time, traj.v_eb_n, traj.h_b, platform=platform)
+    _, w_b = imu.as_rates()
+    rate = np.linalg.norm(w_b, axis=1)
+    if np.any(rate > ENVELOPES[platform]["rate"]):
+        solution += check_envelope(imu.time, np.zeros((len(imu), 3)), np.zeros(len(imu)),
+                                   omega_ib_b=w_b, platform=platform)
+    nis: dict = {}
+    ep = result.epochs
+    if ep is not None:
+        try:
+            spec = imu_spec(config)
+            solution += check_biases(ep["time"], ep["b_a"], ep["b_g"], spec)
+        except ConfigError:
+            pass
+        if "P_diag" in ep:
+            solution += check_covariance(ep["time"], ep["P_diag"], ep.get("labels", ()))
+        nis_events, nis = check_nis_windows(result.innovations or {})
+        solution += nis_events
+    inn = result.innovations or {}
+    accepted = rejected = None
+    if inn and len(inn.get("time", ())):
+        kind = np.asarray(inn["type"]).astype(str)
+        ok = np.asarray(inn["accepted"], dtype=bool)
+        t_inn = np.asarray(inn["time"], dtype=float)
+        gnss_kind = np.char.startswith(kind, "gnss")
+        accepted = t_inn[gnss_kind & ok] if gnss_kind.any() else None
+        rejected = t_inn[~ok]
+    spans = {2: [(e.t_start, e.t_end) for e in events if e.action in ("excluded", "bridged")
+                 and e.severity != "info" and e.t_start is not None and e.t_end is not None],
+             8: [(e.t_start, e.t_end) for e in solution if e.type == "envelope"],
+             16: [(e.t_start, e.t_end) for e in solution if e.type == "nis_window"]}
+    interval = float(config["filter.interval"])
+    status_inputs = {"gnss_accepted_time": None if accepted is None else accepted.tolist(),
+                     "rejected_time": None if rejected is None else rejected.tolist(),
+                     "filter_interval": interval,
+                     "spans": {str(k): [list(w) for w in v] for k, v in spans.items()}}
+
+    def status(t: np.ndarray) -> np.ndarray:
+        return status_from(status_inputs, t)
+
+    all_events = events + solution
+    record = {
+        "verdict": verdict(all_events),
+        "input": checks.to_dict(max_per_kind=50) if checks is not None else None,
+        "solution": events_summary(solution),
+        "nis_windows": nis,
+        "measurements": (result.stats.get("filter") or {}).get("measurements"),
+        "status_bits": {str(k): v for k, v in STATUS_BITS.items()},
+    }
+    return {"record": record, "status": status, "events": all_events, "status_inputs": status_inputs}
+
+
+def status_from(inputs: dict, t: np.ndarray) -> np.ndarray:
+    """The status column at times ``t`` from the JSON-safe inputs of :func:`integrity_record`
+    (kept in a smoother store, so that ``insproc smooth`` writes the same column)."""
+    from insproc.integrity.solution import status_bits
+
+    acc, rej = inputs.get("gnss_accepted_time"), inputs.get("rejected_time")
+    return status_bits(t, gnss_accepted_time=None if acc is None else np.asarray(acc, float),
+                       rejected_time=None if rej is None else np.asarray(rej, float),
+                       filter_interval=float(inputs.get("filter_interval", 0.1)),
+                       spans={int(k): [tuple(w) for w in v]
+                              for k, v in (inputs.get("spans") or {}).items()})
 
 
 def _align_from_log(config: RunConfig, imu: ImuData, gnss: GnssData | None,

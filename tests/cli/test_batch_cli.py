@@ -66,7 +66,9 @@ def fleet(tmp_path_factory, runner):
     bad = logs / CORRUPT
     bad.mkdir()
     shutil.copy(logs / "car-00" / "gnss.csv", bad / "gnss.csv")
-    lines = (logs / "car-00" / "imu.csv").read_text().splitlines()[:40]
+    # the header and garbage: nothing a run could repair (records it can leave out are not
+    # a failure: see tests/cli/test_run_cli.py)
+    lines = (logs / "car-00" / "imu.csv").read_text().splitlines()[:1]
     (bad / "imu.csv").write_text("\n".join(lines + ["0.41,0.0,0.0,garbage,0.0,0.0,-0.098"]) + "\n")
     base = root / "base.yaml"
     base.write_text(BASE_CONFIG)
@@ -116,7 +118,7 @@ def test_corrupt_log_is_reported_and_the_rest_complete(batches, fleet):
                                  "processed": N_LOGS + 1, "reused": 0}
         bad = rows_by_name(batch.root)[CORRUPT]
         assert bad["status"] == "failed" and bad["output"] is None
-        assert bad["error"] == (f"{fleet.logs / CORRUPT / 'imu.csv'}:41: column 'dtheta_z': "
+        assert bad["error"] == (f"{fleet.logs / CORRUPT / 'imu.csv'}:2: column 'dtheta_z': "
                                 "'garbage' is not a number (cells must be decimal numbers "
                                 "such as 1.25 or -3e-05)")
         assert sorted(p.name for p in (batch.root / CORRUPT).iterdir()) == ["batch.json"]

@@ -97,7 +97,7 @@ def test_findings_exit_1_and_json_parses(cli_runner, simulated, tmp_path):
     assert "duplicate_time" in text and "verdict: errors (exit status 1)" in text
 
 
-def test_run_refuses_what_check_reports(cli_runner, simulated, tmp_path):
+def test_run_repairs_what_check_reports(cli_runner, simulated, tmp_path):
     lines = (simulated / "imu.csv").read_text().splitlines()
     lines[300], lines[301] = lines[301], lines[300]      # out of order
     bad = tmp_path / "imu.csv"
@@ -105,9 +105,18 @@ def test_run_refuses_what_check_reports(cli_runner, simulated, tmp_path):
     result = invoke(cli_runner, sim_args(simulated, bad) + ["--json"])
     assert result.exit_code == 1
     assert "time_backwards" in json.loads(result.stdout)["counts_by_type"]
-    run = invoke(cli_runner, ["run", "--imu", bad, "-o", tmp_path / "out", "--init-pos", "45,7,250",
+    # the run leaves the out-of-order record out, records it, and goes on to the end
+    out = tmp_path / "out"
+    run = invoke(cli_runner, ["run", "--imu", bad, "-o", out, "--init-pos", "45,7,250",
                               "--init-att", "0,0,0"])
-    assert run.exit_code == 2 and "strictly increasing" in run.stderr
+    assert run.exit_code == 0, run.output
+    integrity = json.loads((out / "integrity.json").read_text())
+    types = integrity["input"]["counts_by_type"]
+    assert "time_backwards" in types and types.get("repaired") == 1
+    from insproc.io.csv import read_imu, read_trajectory
+
+    traj, imu = read_trajectory(out / "trajectory.csv"), read_imu(simulated / "imu.csv")
+    assert len(imu) - 3 <= len(traj) < len(imu) and traj.time[-1] == imu.time[-1]
 
 
 def test_notes_only_exit_0(cli_runner, simulated, tmp_path):

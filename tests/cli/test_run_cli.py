@@ -135,12 +135,32 @@ def test_config_file_run_and_relative_paths(cli_runner, tmp_path):
 
 BAD_IMU_CASES = {
     "missing column": (HEADER.replace("gyro_y", "wy"), None, ["imu.csv", "gyro_y"]),
-    "non-numeric cell": (HEADER, {5: "0.1,0,0,abc,0,0,-9.8"}, ["imu.csv:7", "abc"]),
-    "nan": (HEADER, {3: "0.03,0,0,0,nan,0,-9.8"}, ["imu.csv:5"]),
-    "time not increasing": (HEADER, {4: "0.02,0,0,0,0,0,-9.8"}, ["imu.csv:6", "time"]),
     "empty file": ("", [], ["imu.csv"]),
     "header only": (HEADER, [], ["imu.csv", "no data"]),
 }
+#: records a run leaves out (recorded in integrity.json) instead of refusing the whole log
+REPAIRED_IMU_CASES = {
+    "non-numeric cell": ({5: "0.1,0,0,abc,0,0,-9.8"}, "malformed_line"),
+    "nan": ({3: "0.03,0,0,0,nan,0,-9.8"}, "nan"),
+    "time not increasing": ({4: "0.02,0,0,0,0,0,-9.8"}, "time_backwards"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(REPAIRED_IMU_CASES))
+def test_bad_imu_records_are_left_out_and_recorded(cli_runner, tmp_path, case):
+    edit, kind = REPAIRED_IMU_CASES[case]
+    rows = stationary_rows(20)
+    for k, v in edit.items():
+        rows[k] = v
+    imu = write_imu(tmp_path, rows)
+    out = tmp_path / "out"
+    result = invoke(cli_runner, base_args(imu, out))
+    assert result.exit_code == 0, result.output
+    integrity = json.loads((out / "integrity.json").read_text())
+    assert kind in integrity["input"]["counts_by_type"], integrity["input"]["counts_by_type"]
+    assert integrity["verdict"] != "clean"
+    n = sum(1 for _ in open(out / "trajectory.csv")) - 1
+    assert 16 <= n <= 19                       # the bad record (and its neighbours) left out
 
 
 @pytest.mark.parametrize("case", sorted(BAD_IMU_CASES))

@@ -117,8 +117,8 @@ def test_simulate_then_run_with_the_filter(cli_runner, tmp_path):
         "--truth", str(sim / "truth.csv")])
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in out.iterdir()) == [
-        "figures", "forward.csv", "innovations.csv", "report.html", "report.json", "report.md",
-        "run.json", "states.csv", "trajectory.csv"]
+        "figures", "forward.csv", "innovations.csv", "integrity.json", "report.html",
+        "report.json", "report.md", "run.json", "states.csv", "trajectory.csv"]
     for png in ("track.png", "navigation.png", "position_error.png"):
         data = (out / "figures" / png).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20000  # drawn, not blank

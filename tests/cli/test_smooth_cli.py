@@ -79,6 +79,7 @@ def _copy_run(src: Path, dst: Path) -> Path:
     ("missing", "store chunk missing"),
     ("updates", "updated epochs per chunk"),
     ("flags", "updated epochs, the store declares"),
+    ("status", "invalid status record"),
 ])
 def test_damaged_store_is_one_line_exit_2(stored_run, tmp_path, cli_runner, damage, message):
     run = _copy_run(stored_run[0], tmp_path / "run")
@@ -100,6 +101,9 @@ def test_damaged_store_is_one_line_exit_2(stored_run, tmp_path, cli_runner, dama
         (store / "c00000_dx.npy").unlink()
     elif damage == "updates":
         (store / "store.json").write_text(json.dumps({**meta, "updates": [m + 1 for m in meta["chunks"]]}))
+    elif damage == "status":
+        (store / "store.json").write_text(json.dumps({**meta, "meta": {**meta["meta"],
+                                                                       "status": {"spans": "x"}}}))
     elif damage == "flags":
         # flags that no longer match the P(+) rows stored
         p = store / "c00000_updated.npy"

@@ -366,8 +366,10 @@ def test_gnss_gap(sim):
     events = check_gnss(g.time[keep], g.L_a[keep], g.lambda_a[keep], g.h_a[keep],
                         v_ea_n=g.v_ea_n[keep], sigma_r_n=g.sigma_r_n[keep],
                         sigma_v_n=g.sigma_v_n[keep])
-    assert [(e.type, e.t_start, e.t_end, e.samples) for e in _findings(events)] == [
-        ("gap", g.time[39], g.time[46], 6)]
+    # reported, as an outage (info): no samples is not bad data, the filter coasts
+    assert [(e.type, e.t_start, e.t_end, e.samples, e.severity) for e in events
+            if e.type == "gap"] == [("gap", g.time[39], g.time[46], 6, "info")]
+    assert _findings(events) == []
 
 
 # ------------------------------------------------------------------------------------------

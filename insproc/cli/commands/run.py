@@ -44,16 +44,21 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     CONFIG is a YAML run config (see `insproc config show`); every input can also be given,
     or overridden, on the command line.
     """
-    from insproc.cli.common import load_run_config, require_imu, run_record, sha256_of
+    from insproc.cli.common import json_text, load_run_config, require_imu, run_record, sha256_of
     from insproc.errors import ConfigError
     from insproc.io.csv import (read_gnss, read_imu, read_mag, read_trajectory, write_table,
                                 write_trajectory)
+    from insproc.io.mcap_input import is_mcap, mcap_readers
     from insproc.io.outputs import OutputDir
     from insproc.io.report_files import REPORT_OUTPUTS, write_report
     from insproc.io.store import DiskStore
     from insproc.pipeline.run import RunInputs, run
 
     overrides, origin = collect_overrides(params)
+    if config is not None and is_mcap(config):     # `insproc run log.mcap`: the log is the input
+        overrides.setdefault("imu.file", config)
+        origin.setdefault("imu.file", "CONFIG")
+        config = None
     if mechanization is not None:
         overrides["nav.mechanization"] = mechanization
         origin["nav.mechanization"] = "--mechanization"
@@ -74,11 +79,13 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
 
     out = OutputDir(output_dir, overwrite=overwrite)
     out.check_free("trajectory.csv", "run.json", "states.csv", "innovations.csv",
-                   "forward.csv", "store", *REPORT_OUTPUTS)
+                   "forward.csv", "store", "integrity.json", *REPORT_OUTPUTS)
 
     t0 = time.perf_counter()
-    imu = read_imu(cfg.imu.file, cfg.imu.format)
-    gnss = read_gnss(cfg.gnss.file, cfg.gnss.format) if cfg.gnss.file is not None else None
+    read_events: list = []
+    cfg, read_imu, read_gnss, read_mag = mcap_readers(cfg, read_imu, read_gnss, read_mag)
+    imu = _read_or_repair(read_imu, "imu", cfg.imu, read_events)
+    gnss = _read_or_repair(read_gnss, "gnss", cfg.gnss, read_events) if cfg.gnss.file is not None else None
     mag = read_mag(cfg.mag.file, cfg.mag.format) if cfg.mag.file is not None else None
     truth = read_trajectory(truth_path) if truth_path is not None else None
     t_read = time.perf_counter() - t0
@@ -97,9 +104,11 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
         try:
             with progress_bar(progress_enabled(ctx, quiet), "filter") as on_progress:
                 wanted = keep_store or cfg["smoother.method"] == "rts"
-                result = run(cfg, RunInputs(imu=imu, gnss=gnss, mag=mag), on_progress=on_progress,
-                             store=store if wanted else None)
+                result = run(cfg, RunInputs(imu=imu, gnss=gnss, mag=mag, events=tuple(read_events)),
+                             on_progress=on_progress, store=store if wanted else None)
             if keep_store:
+                if result.integrity is not None:
+                    store.meta["status"] = result.integrity["status_inputs"]
                 if store.n_epochs == 0:
                     raise ConfigError("--keep-store needs the filter (there is no aiding)",
                                       source="--keep-store")
@@ -108,11 +117,15 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
             if not keep_store:
                 store.discard()
         t1 = time.perf_counter()
-        write_trajectory(result.trajectory, out.stage("trajectory.csv"))
+        status = (result.integrity or {}).get("status")
+        write_trajectory(_with_status(result.trajectory, status), out.stage("trajectory.csv"))
         if result.forward is not None:
-            write_trajectory(result.forward, out.stage("forward.csv"))
+            write_trajectory(_with_status(result.forward, status), out.stage("forward.csv"))
         else:
             out.remove_stale("forward.csv")
+        if result.integrity is not None:
+            with open(out.stage("integrity.json"), "w", encoding="utf-8") as fh:
+                fh.write(json_text(result.integrity["record"]))
         if not keep_store:
             out.remove_stale("store")
         if result.epochs is not None:
@@ -156,6 +169,49 @@ def _states_table(epochs: dict) -> dict:
             cols[f"{name}_{a}"] = epochs[key][:, i]
             cols[f"sigma_{name}_{a}"] = epochs[f"sigma_{key}"][:, i]
     return cols
+
+
+def _read_or_repair(reader, name: str, section, events: list):
+    """A log read by the strict reader; one it refuses for bad records (NaN, repeated or
+    decreasing times, unreadable lines) is read again as it is, those records left out and
+    recorded as integrity events (io.rawcsv.repaired_*).  A log that cannot be repaired
+    raises the strict reader's error."""
+    from insproc.errors import DataError
+    from insproc.io.rawcsv import repaired_gnss, repaired_imu
+
+    try:
+        return reader(section.file, section.format)
+    except DataError as first:
+        if str(section.file) == "-":
+            raise
+        repair = {"imu": repaired_imu, "gnss": repaired_gnss}[name]
+        try:
+            data, found = repair(section.file, section.format)
+        except DataError:
+            raise first from None
+        events.extend(found)
+        return data
+
+
+class WithStatus:
+    """A trajectory whose pieces carry the ``status`` column (insproc.integrity.solution)."""
+
+    def __init__(self, traj, status) -> None:
+        self.traj, self.status = traj, status
+
+    def __len__(self) -> int:
+        return len(self.traj)
+
+    def chunks(self):
+        from dataclasses import replace
+
+        pieces = self.traj.chunks() if hasattr(self.traj, "chunks") else [self.traj]
+        for piece in pieces:
+            yield replace(piece, extra={**piece.extra, "status": self.status(piece.time)})
+
+
+def _with_status(traj, status):
+    return traj if status is None else WithStatus(traj, status)
 
 
 def _report(result, gnss, truth, cfg, figures: bool):

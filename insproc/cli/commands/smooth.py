@@ -43,6 +43,19 @@ def smooth_command(run_dir: str, output_dir: str | None, overwrite: bool, quiet:
     out = OutputDir(output_dir if output_dir is not None else run_dir, overwrite=overwrite)
     out.check_free("smoothed.csv", "smoothed_states.csv", "smooth.json")
     epochs, traj, stats = smooth_stored(store, imu)
+    status_inputs = store.meta.get("status")
+    if isinstance(status_inputs, dict):     # the run's status column (pipeline.run.status_from)
+        from insproc.cli.commands.run import WithStatus
+        from insproc.pipeline.run import status_from
+
+        try:
+            status_from(status_inputs, traj.time[:1])
+        except (TypeError, ValueError, KeyError, AttributeError):
+            from insproc.errors import DataError
+
+            raise DataError("invalid status record in the store description",
+                            source=str(Path(run_dir) / "store" / "store.json")) from None
+        traj = WithStatus(traj, lambda t: status_from(status_inputs, t))
     with out:
         write_trajectory(traj, out.stage("smoothed.csv"))
         write_table(out.stage("smoothed_states.csv"), _states_table(epochs))
