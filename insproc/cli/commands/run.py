@@ -121,7 +121,7 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
         write_trajectory(_with_status(result.trajectory, status), out.stage("trajectory.csv"))
         if result.forward is not None:
             write_trajectory(_with_status(result.forward, status), out.stage("forward.csv"))
-        else:
+        if result.forward is None:
             out.remove_stale("forward.csv")
         if result.integrity is not None:
             with open(out.stage("integrity.json"), "w", encoding="utf-8") as fh:
@@ -233,6 +233,7 @@ def _report(result, gnss, truth, cfg, figures: bool):
         for a, b in outages:
             keep &= ~((gnss.time >= a) & (gnss.time <= b))
         gnss = gnss.take(keep)
+    events = [e for e in (result.integrity or {}).get("events", ()) if e.severity != "info"]
     return build_report(traj, reference=truth, outages=outages, states=result.epochs,
                         innovations=result.innovations, gnss=gnss, info=result.info,
-                        l_ba_b=None, figures=figures, title="insproc run")
+                        events=events, l_ba_b=None, figures=figures, title="insproc run")
