@@ -287,6 +287,66 @@ def print_table(cases: list[dict]) -> None:
           "'with GNSS': fixes more than 5 s from every window")
 
 
+def _chromium() -> str | None:
+    import shutil
+
+    for name in ("chromium", "chromium-headless-shell", "chromium-browser"):
+        if shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+def make_reports(work: Path, config: Path, schedules: dict, cases: list[dict]) -> dict:
+    """`insproc report` of the hand-set 60 s/300 s run's forward and smoothed solutions against
+    a reference: the smoothed solution of the same log with all GNSS (RTK), which has attitude
+    and velocity too (the fixes alone have neither).  The HTML is opened in headless Chromium
+    (Debian's package) when it is installed: it must load without console errors."""
+    ref_dir = work / "out-hand-all-gnss"
+    ref_run = run_case(config, ref_dir, [])
+    out: dict = {"reference": {"output_dir": _rel(ref_dir, REPO), "run": ref_run}}
+    case = next((c for c in cases if c["variant"] == "hand" and c["schedule"] == "60s/300s"), None)
+    if ref_run["returncode"] != 0 or case is None or case["run"]["returncode"] != 0:
+        return out
+    run_dir = REPO / case["output_dir"]
+    for name, traj in (("forward", "forward.csv"), ("smoothed", "trajectory.csv")):
+        rep = work / f"report-hand-60s-300s-{name}"
+        cmd = [str(INSPROC), "report", str(run_dir / traj), "--truth", str(ref_dir / "trajectory.csv"),
+               "--outages", str(run_dir / "run.json"), "--states", str(run_dir / "states.csv"),
+               "--innovations", str(run_dir / "innovations.csv"), "-o", str(rep), "--overwrite",
+               "--quiet"]
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
+        entry = {"command_line": shlex.join(_rel(Path(c), REPO) if os.path.isabs(c) else c for c in cmd),
+                 "returncode": proc.returncode, "output_dir": _rel(rep, REPO)}
+        if proc.returncode != 0:
+            entry["stderr"] = proc.stderr.strip()
+            out[name] = entry
+            continue
+        doc = json.loads((rep / "report.json").read_text())
+        stats = doc["comparison"]["stats"]
+        entry["outages"] = [{"start_s": o["start_s"], "end_s": o["end_s"],
+                             "max_horizontal_m": o["horizontal"]["max_m"],
+                             "rms_horizontal_m": o["horizontal"]["rms_m"]} for o in stats["outages"]]
+        browser = _chromium()
+        if browser is not None:
+            with tempfile.TemporaryDirectory() as profile:
+                b = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu",
+                                    "--disable-background-networking", "--no-first-run",
+                                    f"--user-data-dir={profile}", "--enable-logging=stderr",
+                                    "--v=0", "--virtual-time-budget=5000", "--dump-dom",
+                                    (rep / "report.html").as_uri()],
+                                   capture_output=True, text=True, timeout=120)
+            console = [ln for ln in b.stderr.splitlines() if "CONSOLE" in ln or "Uncaught" in ln]
+            entry["browser"] = {"returncode": b.returncode, "console_errors": console,
+                                "outage_table_rendered": "GNSS outage windows" in b.stdout}
+        else:
+            entry["browser"] = "chromium not installed"
+        out[name] = entry
+        print(f"report {name}: {[round(o['max_horizontal_m'], 2) for o in entry['outages']]} m max per "
+              f"outage against the all-GNSS smoothed reference; browser: {entry['browser']}",
+              file=sys.stderr)
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -331,6 +391,7 @@ def main() -> None:
                   file=sys.stderr)
 
     print_table(cases)
+    reports = make_reports(work, configs["hand"], schedules, cases)
     import insproc
 
     results = {
@@ -347,6 +408,7 @@ def main() -> None:
                       for name, lp in SCHEDULES.items()},
         "script": f"{_rel(Path(sys.executable), REPO)} {_rel(Path(__file__), REPO)}",
         "cases": cases,
+        "reports": reports,
         "_machine": {"insproc": getattr(insproc, "__version__", None),
                      "python": platform.python_version(), "platform": platform.platform(),
                      "date": time.strftime("%Y-%m-%d %H:%M:%S")},
