@@ -148,6 +148,12 @@ nhc:
   # no constraint below this speed [m/s]
   min_speed: 0.5
 odometry:
+  # wheel-odometry velocity updates (the vehicle frame's forward speed at nhc.lever_arm); null: when the log has odometry
+  enabled: null
+  # odometry forward-speed sigma where the messages give none [m/s]
+  sigma: 0.05
+  # factor on the odometry messages' own sigmas (wheel-odometry covariances are often optimistic)
+  sigma_scale: 1.0
   # MCAP input: topic of the wheel odometry (nav_msgs/msg/Odometry); null: the one topic of that type; none: not read
   topic: null
 mcap:

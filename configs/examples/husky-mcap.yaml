@@ -22,6 +22,9 @@ gnss:
   sigma: [0.9, 0.9, 10]
 odometry:
   topic: /husky_velocity_controller/odom
+  # wheel speed (skid steering) as a forward-velocity measurement at the base_link; the
+  # messages' 0.03 m/s is optimistic for wheels that slip in turns: x 10
+  sigma_scale: 10
 mcap:
   time: header                        # header stamps: the log time trails them by ~25 ms
   gnss_covariance: ignore             # gnss.sigma instead of the messages' covariances

@@ -551,8 +551,9 @@ def mcap_options(cfg, imu: bool, gnss: bool, mag: bool, required: tuple[str, ...
                        gnss_covariance=cfg["mcap.gnss_covariance"])
 
 
-def read_inputs(cfg) -> tuple[ImuData, GnssData | None, MagData | None]:
-    """The IMU, GNSS and magnetometer data of a run config (CSV or MCAP inputs).
+def read_inputs(cfg) -> tuple[ImuData, GnssData | None, MagData | None, OdometryData | None]:
+    """The IMU, GNSS, magnetometer and (from the IMU's MCAP) odometry data of a run config
+    (CSV or MCAP inputs).
 
     An input whose file is an MCAP is read from it (one pass for all inputs in the same
     file); when ``imu.file`` is an MCAP, GNSS and magnetometer data also come from it unless
@@ -562,7 +563,7 @@ def read_inputs(cfg) -> tuple[ImuData, GnssData | None, MagData | None]:
 
     files = {"imu": cfg.imu.file, "gnss": cfg.gnss.file, "mag": cfg.mag.file}
     mcap_files = {k: v for k, v in files.items() if v is not None and is_mcap(v)}
-    out: dict[str, Any] = {"imu": None, "gnss": None, "mag": None}
+    out: dict[str, Any] = {"imu": None, "gnss": None, "mag": None, "odometry": None}
     if mcap_files:
         imu_mcap = files["imu"] if "imu" in mcap_files else None
         groups: dict[str, list[str]] = {}
@@ -578,19 +579,22 @@ def read_inputs(cfg) -> tuple[ImuData, GnssData | None, MagData | None]:
                                             "mag" in names, required=explicit))
             for n in names:
                 out[n] = getattr(log, n)
+            if "imu" in names and out.get("odometry") is None:
+                out["odometry"] = log.odometry
     if out["imu"] is None and cfg.imu.file is not None and "imu" not in mcap_files:
         out["imu"] = read_imu(cfg.imu.file, cfg.imu.format)
     if out["gnss"] is None and cfg.gnss.file is not None and "gnss" not in mcap_files:
         out["gnss"] = read_gnss(cfg.gnss.file, cfg.gnss.format)
     if out["mag"] is None and cfg.mag.file is not None and "mag" not in mcap_files:
         out["mag"] = read_mag(cfg.mag.file, cfg.mag.format)
-    return out["imu"], out["gnss"], out["mag"]
+    return out["imu"], out["gnss"], out["mag"], out["odometry"]
 
 
 def mcap_readers(cfg, read_imu, read_gnss, read_mag):
     """The run's readers, made to read the inputs of a config that names an MCAP.
 
-    Returns ``(cfg, read_imu, read_gnss, read_mag)`` unchanged when no input is an MCAP.
+    Returns ``(cfg, read_imu, read_gnss, read_mag, odometry)``: the readers unchanged and no
+    odometry when no input is an MCAP.
     Otherwise the MCAP logs are read now (once per file), the config names the MCAP as the
     file of every input found in it (GNSS and magnetometer from the IMU's MCAP), and the
     readers return those data for the MCAP files (the given readers for the others).
@@ -602,8 +606,8 @@ def mcap_readers(cfg, read_imu, read_gnss, read_mag):
 
     files = {"imu": cfg.imu.file, "gnss": cfg.gnss.file, "mag": cfg.mag.file}
     if not any(f is not None and is_mcap(f) for f in files.values()):
-        return cfg, read_imu, read_gnss, read_mag
-    imu, gnss, mag = read_inputs(cfg)
+        return cfg, read_imu, read_gnss, read_mag, None
+    imu, gnss, mag, odometry = read_inputs(cfg)
     data = {"imu": imu, "gnss": gnss, "mag": mag}
     values = dict(cfg.values)
     sections = {}
@@ -622,4 +626,5 @@ def mcap_readers(cfg, read_imu, read_gnss, read_mag):
             return fallback(file, fmt, *args, **kwargs)
         return read
 
-    return cfg, reader("imu", read_imu), reader("gnss", read_gnss), reader("mag", read_mag)
+    return (cfg, reader("imu", read_imu), reader("gnss", read_gnss), reader("mag", read_mag),
+            odometry)

@@ -37,6 +37,8 @@ class RunInputs:
     imu: ImuData
     gnss: GnssData | None = None
     mag: MagData | None = None
+    #: wheel odometry (timeseries.OdometryData), used with odometry.enabled
+    odometry: object = None
     #: findings of the readers (insproc.integrity.events.IntegrityEvent), e.g. records left out
     events: tuple = ()
 
@@ -173,7 +175,8 @@ def run(
     if config["integrity.input_checks"]:
         checks = _input_checks(config, imu, inputs.gnss, inputs.mag, inputs.events)
         imu, gnss_checked, mag_checked = _exclude(checks, imu, inputs.gnss, inputs.mag)
-        inputs = RunInputs(imu=inputs.imu, gnss=gnss_checked, mag=mag_checked, events=inputs.events)
+        inputs = RunInputs(imu=inputs.imu, gnss=gnss_checked, mag=mag_checked,
+                           odometry=inputs.odometry, events=inputs.events)
     # GNSS outages (for evaluation) are removed first: neither the alignment nor the initial
     # state may use the epochs inside them
     gnss = inputs.gnss
@@ -202,7 +205,7 @@ def run(
             config["nhc.enabled"] or (config["mag.heading"] and inputs.mag is not None)
     if use_filter:
         result = _run_filter(config, imu, init, init_record, gnss, inputs.mag, every, out_rate,
-                             timings, outage_record, on_progress, store)
+                             timings, outage_record, on_progress, store, odometry=inputs.odometry)
         result.integrity = integrity_record(config, checks, result, imu)
         return result
 
@@ -469,7 +472,7 @@ def imu_spec(config: RunConfig):
 
 
 def _run_filter(config, imu, init, init_record, gnss, mag, every, out_rate, timings,
-                outage_record, on_progress, store=None) -> RunResult:
+                outage_record, on_progress, store=None, odometry=None) -> RunResult:
     from insproc.estimation.forward import run_forward
     from insproc.estimation.history import MemoryStore
     from insproc.pipeline.align import stationary_samples
@@ -478,6 +481,18 @@ def _run_filter(config, imu, init, init_record, gnss, mag, every, out_rate, timi
         raise ConfigError("the filter runs on the NED mechanization", source="nav.mechanization")
     spec = imu_spec(config)
     settings = filter_settings(config, spec)
+    use_odometry = config["odometry.enabled"]
+    if use_odometry is None:
+        use_odometry = odometry is not None and len(odometry) > 0
+    if use_odometry and odometry is not None and len(odometry):
+        from dataclasses import replace as _replace
+
+        settings = _replace(settings, odometry=True, odometry_sigma=config["odometry.sigma"])
+        scale = float(config["odometry.sigma_scale"])
+        if scale != 1.0 and getattr(odometry, "sigma_v_b", None) is not None:
+            odometry = _replace(odometry, sigma_v_b=odometry.sigma_v_b * scale)
+    else:
+        odometry = None
     stationary = None
     if settings.zupt or settings.zaru or settings.zero_position:
         stationary = stationary_samples(config, imu)
@@ -490,7 +505,8 @@ def _run_filter(config, imu, init, init_record, gnss, mag, every, out_rate, timi
                            "imu_samples": len(imu)})
     t1 = _time.perf_counter()
     res = run_forward(imu, init, settings, gnss=gnss, mag=mag, stationary=stationary,
-                      on_progress=on_progress, store=store, keep_trajectory=not smooth)
+                      on_progress=on_progress, store=store, keep_trajectory=not smooth,
+                      odometry=odometry)
     timings["filter_s"] = _time.perf_counter() - t1
     traj = res.trajectory
     epochs = res.epochs
@@ -523,6 +539,7 @@ def _run_filter(config, imu, init, init_record, gnss, mag, every, out_rate, timi
             "gnss_velocity": bool(gnss is not None and settings.gnss_velocity and gnss.v_ea_n is not None),
             "zupt": settings.zupt, "zaru": settings.zaru, "zero_position": settings.zero_position,
             "nhc": settings.nhc, "mag_heading": settings.mag_heading,
+            "odometry": bool(settings.odometry),
         },
         "gnss_outages": outage_record,
     }

@@ -129,7 +129,7 @@ def test_convert_ros_log_to_csv_folder_and_exports(cli_runner, tmp_path):
 
 @pytest.mark.skipif(not HUSKY.exists(), reason="shared husky-mcap log not present")
 def test_husky_example_config_end_to_end(cli_runner, tmp_path):
-    """The committed example: IMU on its side, GNSS fixes; trajectory and report."""
+    """The committed example: IMU on its side, GNSS fixes, wheel odometry; trajectory and report."""
     out = tmp_path / "husky"
     res = invoke(cli_runner, ["run", HUSKY_CONFIG, "-o", out, "--no-plots", "--no-smooth",
                               "--json"])
@@ -139,3 +139,7 @@ def test_husky_example_config_end_to_end(cli_runner, tmp_path):
     traj = pl.read_csv(out / "trajectory.csv")
     assert traj.height == 11865
     assert abs(traj["roll"].median()) < 5 and abs(traj["pitch"].median()) < 5   # levelled
+    record = json.loads((out / "run.json").read_text())
+    assert record["info"]["aiding"]["odometry"]
+    odo = record["stats"]["filter"]["measurements"]["odometry"]
+    assert odo["accepted"] > 0.9 * (odo["accepted"] + odo["rejected"])

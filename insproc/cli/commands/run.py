@@ -83,7 +83,7 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
 
     t0 = time.perf_counter()
     read_events: list = []
-    cfg, read_imu, read_gnss, read_mag = mcap_readers(cfg, read_imu, read_gnss, read_mag)
+    cfg, read_imu, read_gnss, read_mag, odometry = mcap_readers(cfg, read_imu, read_gnss, read_mag)
     imu = _read_or_repair(read_imu, "imu", cfg.imu, read_events)
     gnss = _read_or_repair(read_gnss, "gnss", cfg.gnss, read_events) if cfg.gnss.file is not None else None
     mag = read_mag(cfg.mag.file, cfg.mag.format) if cfg.mag.file is not None else None
@@ -104,7 +104,8 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
         try:
             with progress_bar(progress_enabled(ctx, quiet), "filter") as on_progress:
                 wanted = keep_store or cfg["smoother.method"] == "rts"
-                result = run(cfg, RunInputs(imu=imu, gnss=gnss, mag=mag, events=tuple(read_events)),
+                result = run(cfg, RunInputs(imu=imu, gnss=gnss, mag=mag, odometry=odometry,
+                                            events=tuple(read_events)),
                              on_progress=on_progress, store=store if wanted else None)
             if keep_store:
                 if result.integrity is not None:
