@@ -21,6 +21,7 @@ COMMANDS = {
     "batch": "insproc.cli.commands.batch:batch_command",
     "check": "insproc.cli.commands.check:check_command",
     "convert": "insproc.cli.commands.convert:convert_command",
+    "magcal": "insproc.cli.commands.magcal:magcal_command",
     "run": "insproc.cli.commands.run:run_command",
     "config": "insproc.cli.commands.config:config_group",
     "simulate": "insproc.cli.commands.simulate:simulate_command",
