@@ -86,13 +86,9 @@ def load_platform(name: object, where: str) -> dict:
 
 def _merge_under(base: dict, top: dict) -> dict:
     """``top`` over ``base``, section by section (top wins)."""
-    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.items()}
-    for k, v in top.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = {**out[k], **v}
-        else:
-            out[k] = v
-    return out
+    from insproc.io.configfile import merge_sections
+
+    return merge_sections(base, top)
 
 
 def require_imu(config: RunConfig) -> None:

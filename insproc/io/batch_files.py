@@ -38,16 +38,9 @@ _STAGING, _OLD = ".staging", ".old"
 
 
 def _fsync_dir(folder: Path) -> None:
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
+    from insproc.io.atomic import _fsync_directory
+
+    _fsync_directory(folder)
 
 
 def _remove(path: Path) -> None:

@@ -162,3 +162,14 @@ def _check_values(data: Any, name: str, key_lines: dict[str, int]) -> None:
         elif isinstance(value, str) and _bracket_depth(value) > MAX_NESTING:
             raise ConfigError(f"{path}: brackets are nested more than {MAX_NESTING} levels deep",
                               source=name, line=line_of(path, key_lines))
+
+
+def merge_sections(base: dict, top: dict) -> dict:
+    """``top`` over ``base``, section by section (top wins); the inputs are not modified."""
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.items()}
+    for k, v in top.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = {**out[k], **v}
+        else:
+            out[k] = v
+    return out
