@@ -833,7 +833,8 @@ def read_gnss(
     Parameters
     ----------
     path : str or path-like
-        CSV file (plain or gzip), or ``"-"`` for standard input.
+        CSV file (plain or gzip), or ``"-"`` for standard input; a ``.pos`` file without a
+        column map is read as an RTKLIB solution (:mod:`insproc.io.rtklib`).
     column_map : ColumnMap or mapping, optional
         Layout of a foreign file (``gnss.format``); default: the canonical layout
         (time [s], lat and lon [deg], height [m]; optional sigma_n/e/d [m], vel_n/e/d [m/s],
@@ -846,6 +847,10 @@ def read_gnss(
     GnssData
         Latitude and longitude in radians, SI otherwise.
     """
+    from insproc.io.rtklib import is_pos, read_pos
+
+    if column_map is None and is_pos(path):        # an RTKLIB solution file
+        return read_pos(path, max_bytes)
     table = _prepare(path, column_map, "gnss.format", GNSS_FIELDS, "GNSS", max_bytes)
     fields = [_resolve(table, n, True) for n in ("time", "lat", "lon", "height")]
     for group in _GNSS_GROUPS:
