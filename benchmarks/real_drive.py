@@ -195,6 +195,22 @@ def horizontal_errors(traj: dict[str, np.ndarray], gnss: dict[str, np.ndarray],
     return np.hypot(d[:, 0], d[:, 1])
 
 
+def heading_vs_course(traj: dict[str, np.ndarray], gnss: dict[str, np.ndarray],
+                      min_speed: float = 5.0) -> dict:
+    """Yaw of the solution against the GNSS course over ground at the epochs faster than
+    ``min_speed`` (the car's sideslip and the IMU's mounting yaw are in it) [deg]."""
+    speed = np.hypot(gnss["vel_n"], gnss["vel_e"])
+    sel = (speed > min_speed) & (gnss["time"] >= traj["time"][0]) & (gnss["time"] <= traj["time"][-1])
+    t = gnss["time"][sel]
+    if t.size == 0:
+        return {"n": 0}
+    course = np.degrees(np.arctan2(gnss["vel_e"][sel], gnss["vel_n"][sel]))
+    yaw = np.degrees(np.interp(t, traj["time"], np.unwrap(np.radians(traj["yaw"]))))
+    d = (yaw - course + 180.0) % 360.0 - 180.0
+    return {"n": int(t.size), "min_speed_m_s": min_speed, "mean_deg": float(np.mean(d)),
+            "rms_deg": float(np.sqrt(np.mean(d ** 2))), "rms_about_mean_deg": float(np.std(d))}
+
+
 def _stats(e: np.ndarray) -> dict:
     if e.size == 0:
         return {"n": 0, "max_m": None, "rms_m": None}
@@ -304,6 +320,14 @@ def make_reports(work: Path, config: Path, schedules: dict, cases: list[dict]) -
     ref_dir = work / "out-hand-all-gnss"
     ref_run = run_case(config, ref_dir, [])
     out: dict = {"reference": {"output_dir": _rel(ref_dir, REPO), "run": ref_run}}
+    if ref_run["returncode"] == 0:
+        gnss = read_csv(Path(work) / "gnss_1934_sf.csv")
+        out["heading_vs_gnss_course"] = {
+            name: heading_vs_course(read_csv(ref_dir / f), gnss)
+            for name, f in (("forward", "forward.csv"), ("smoothed", "trajectory.csv"))}
+        print(f"heading against the GNSS course above 5 m/s (all GNSS): "
+              + ", ".join(f"{k} RMS {v.get('rms_deg', float('nan')):.2f} deg (mean {v.get('mean_deg', float('nan')):+.2f})"
+                          for k, v in out["heading_vs_gnss_course"].items()), file=sys.stderr)
     case = next((c for c in cases if c["variant"] == "hand" and c["schedule"] == "60s/300s"), None)
     if ref_run["returncode"] != 0 or case is None or case["run"]["returncode"] != 0:
         return out
