@@ -325,7 +325,7 @@ def make_reports(work: Path, config: Path, schedules: dict, cases: list[dict]) -
         out["heading_vs_gnss_course"] = {
             name: heading_vs_course(read_csv(ref_dir / f), gnss)
             for name, f in (("forward", "forward.csv"), ("smoothed", "trajectory.csv"))}
-        print(f"heading against the GNSS course above 5 m/s (all GNSS): "
+        print("heading against the GNSS course above 5 m/s (all GNSS): "
               + ", ".join(f"{k} RMS {v.get('rms_deg', float('nan')):.2f} deg (mean {v.get('mean_deg', float('nan')):+.2f})"
                           for k, v in out["heading_vs_gnss_course"].items()), file=sys.stderr)
     case = next((c for c in cases if c["variant"] == "hand" and c["schedule"] == "60s/300s"), None)

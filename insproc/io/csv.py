@@ -834,7 +834,8 @@ def read_gnss(
     ----------
     path : str or path-like
         CSV file (plain or gzip), or ``"-"`` for standard input; a ``.pos`` file without a
-        column map is read as an RTKLIB solution (:mod:`insproc.io.rtklib`).
+        column map is read as an RTKLIB solution (:mod:`insproc.io.rtklib`), a ``.nmea`` file
+        as NMEA 0183 GGA/RMC/VTG (:mod:`insproc.io.nmea`).
     column_map : ColumnMap or mapping, optional
         Layout of a foreign file (``gnss.format``); default: the canonical layout
         (time [s], lat and lon [deg], height [m]; optional sigma_n/e/d [m], vel_n/e/d [m/s],
@@ -851,6 +852,10 @@ def read_gnss(
 
     if column_map is None and is_pos(path):        # an RTKLIB solution file
         return read_pos(path, max_bytes)
+    from insproc.io.nmea import is_nmea, read_nmea
+
+    if column_map is None and is_nmea(path):       # an NMEA 0183 log
+        return read_nmea(path, max_bytes=max_bytes)
     table = _prepare(path, column_map, "gnss.format", GNSS_FIELDS, "GNSS", max_bytes)
     fields = [_resolve(table, n, True) for n in ("time", "lat", "lon", "height")]
     for group in _GNSS_GROUPS:
