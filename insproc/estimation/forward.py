@@ -151,6 +151,15 @@ class FilterSettings:
     coning_sculling: bool = True
 
 
+def _at_filter_rate(times: np.ndarray, t: np.ndarray, interval: float):
+    """Epochs of an aiding log inside the IMU record, thinned to about one per filter interval:
+    (their indices in the log, the IMU samples they map to)."""
+    sel = np.flatnonzero((times > t[0]) & (times <= t[-1]))
+    idx = np.searchsorted(t, times[sel], side="left")
+    step = max(1, int(round(interval / max(np.median(np.diff(times)) if times.size > 1 else 1.0, 1e-9))))
+    return sel[::step], idx[::step]
+
+
 #: A GNSS position after this long without an accepted one is taken as re-acquisition: it is
 #: accepted with the covariance inflated to fit it, rather than gated against a prior that a
 #: poor model may have made overconfident in the outage [s].
@@ -361,19 +370,11 @@ def run_forward(
         marks.append(g_idx)
     m_idx = np.empty(0, dtype=int)
     if mag is not None and settings.mag_heading and len(mag):
-        okm = (mag.time > t[0]) & (mag.time <= t[-1])
-        m_sel = np.flatnonzero(okm)
-        m_idx = np.searchsorted(t, mag.time[m_sel], side="left")
-        step = max(1, int(round(settings.interval / max(np.median(np.diff(mag.time)), 1e-9))))
-        m_sel, m_idx = m_sel[::step], m_idx[::step]
+        m_sel, m_idx = _at_filter_rate(mag.time, t, settings.interval)
         marks.append(m_idx)
     o_idx = np.empty(0, dtype=int)
     if odometry is not None and settings.odometry and len(odometry):
-        oko = (odometry.time > t[0]) & (odometry.time <= t[-1])
-        o_sel = np.flatnonzero(oko)
-        o_idx = np.searchsorted(t, odometry.time[o_sel], side="left")
-        step = max(1, int(round(settings.interval / max(np.median(np.diff(odometry.time)), 1e-9))))
-        o_sel, o_idx = o_sel[::step], o_idx[::step]
+        o_sel, o_idx = _at_filter_rate(odometry.time, t, settings.interval)
         marks.append(o_idx)
     events = np.unique(np.concatenate([np.asarray(x, dtype=int) for x in marks]))
     events = events[(events > 0) & (events < n)]

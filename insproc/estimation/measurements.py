@@ -490,6 +490,33 @@ def zaru(omega_ib_b_measured_mean: np.ndarray, C_b_n: np.ndarray, L_b: float, si
 # vehicle constraints
 
 
+def _vehicle_velocity(v, C, w_b, C_bv, l, L_b, layout):
+    """Velocity of the vehicle reference point in the vehicle frame (eq. 100) and its
+    Jacobian with respect to the error state (the part NHC and odometry share).
+
+    ``v`` v_eb_n, ``C`` C_b_n, ``w_b`` omega_ib_b, ``C_bv`` C_b_v, ``l`` l_bv_b; ``L_b``
+    latitude [rad] to take the Earth rate out of the gyro output (None: keep it).
+    """
+    C_nb = C.T
+    w_eb = w_b
+    if L_b is not None:
+        L_b = _scalar(L_b, "L_b")
+        w_ie = earth.earth_rate_ned(L_b)
+        w_eb = w_b - C_nb @ w_ie
+    v_v = C_bv @ (C_nb @ v + _cross3(w_eb, l))            # eq. 100
+    Hf = np.zeros((3, layout.size))
+    sl = layout.slices
+    Hf[:, sl["vel"]] = -C_bv @ C_nb
+    Hf[:, sl["att"]] = -C_bv @ C_nb @ skew(v)
+    if L_b is not None:
+        Hf[:, sl["att"]] -= C_bv @ skew(l) @ C_nb @ skew(w_ie)
+        Hf[:, sl["pos"].start] = -C_bv @ skew(l) @ C_nb @ _earth_rate_dL(L_b)
+    _add_gyro_columns(Hf, C_bv @ skew(l), w_b, layout)
+    if "mount" in layout:
+        Hf[:, sl["mount"]] = skew(v_v)
+    return v_v, Hf
+
+
 def nhc(v_eb_n: np.ndarray, C_b_n: np.ndarray, omega_ib_b: np.ndarray, C_b_v: np.ndarray,
         l_bv_b: np.ndarray, sigma_lateral: float, sigma_vertical: float,
         layout: StateLayout, components: tuple[str, ...] = NHC_COMPONENTS, *,
@@ -556,23 +583,7 @@ def nhc(v_eb_n: np.ndarray, C_b_n: np.ndarray, omega_ib_b: np.ndarray, C_b_v: np
         raise ValueError(f"components must be a non-empty selection of {NHC_COMPONENTS} "
                          f"without repeats, got {components!r}")
     rows = [{"y": 1, "z": 2}[c] for c in comps]
-    C_nb = C.T
-    w_eb = w_b
-    if L_b is not None:
-        L_b = _scalar(L_b, "L_b")
-        w_ie = earth.earth_rate_ned(L_b)
-        w_eb = w_b - C_nb @ w_ie
-    v_v = C_bv @ (C_nb @ v + _cross3(w_eb, l))            # eq. 100
-    Hf = np.zeros((3, layout.size))
-    sl = layout.slices
-    Hf[:, sl["vel"]] = -C_bv @ C_nb
-    Hf[:, sl["att"]] = -C_bv @ C_nb @ skew(v)
-    if L_b is not None:
-        Hf[:, sl["att"]] -= C_bv @ skew(l) @ C_nb @ skew(w_ie)
-        Hf[:, sl["pos"].start] = -C_bv @ skew(l) @ C_nb @ _earth_rate_dL(L_b)
-    _add_gyro_columns(Hf, C_bv @ skew(l), w_b, layout)
-    if "mount" in layout:
-        Hf[:, sl["mount"]] = skew(v_v)
+    v_v, Hf = _vehicle_velocity(v, C, w_b, C_bv, l, L_b, layout)
     sig = np.array([sig_all[c] for c in comps])
     return Measurement("nhc", -v_v[rows], Hf[rows], np.diag(sig * sig), comps)   # eq. 101
 
@@ -636,23 +647,7 @@ def odometry_velocity(v_eb_n: np.ndarray, C_b_n: np.ndarray, omega_ib_b: np.ndar
     rows = [i for i in ("xyz".index(c) for c in comps) if np.isfinite(meas_v[i])]
     if not rows:
         return None
-    C_nb = C.T
-    w_eb = w_b
-    if L_b is not None:
-        L_b = _scalar(L_b, "L_b")
-        w_ie = earth.earth_rate_ned(L_b)
-        w_eb = w_b - C_nb @ w_ie
-    v_v = C_bv @ (C_nb @ v + _cross3(w_eb, l))            # eq. 100
-    Hf = np.zeros((3, layout.size))
-    sl = layout.slices
-    Hf[:, sl["vel"]] = -C_bv @ C_nb
-    Hf[:, sl["att"]] = -C_bv @ C_nb @ skew(v)
-    if L_b is not None:
-        Hf[:, sl["att"]] -= C_bv @ skew(l) @ C_nb @ skew(w_ie)
-        Hf[:, sl["pos"].start] = -C_bv @ skew(l) @ C_nb @ _earth_rate_dL(L_b)
-    _add_gyro_columns(Hf, C_bv @ skew(l), w_b, layout)
-    if "mount" in layout:
-        Hf[:, sl["mount"]] = skew(v_v)
+    v_v, Hf = _vehicle_velocity(v, C, w_b, C_bv, l, L_b, layout)
     z = meas_v[rows] - (1.0 + k) * v_v[rows]
     sig = sig3[rows]
     return Measurement("odometry", z, (1.0 + k) * Hf[rows], np.diag(sig * sig),

@@ -27,7 +27,7 @@ import os
 import numpy as np
 
 from insproc.errors import DataError
-from insproc.io.rtklib import LEAP_SECONDS
+from insproc.io.rtklib import LEAP_SECONDS, text_lines
 from insproc.timeseries import GnssData
 
 __all__ = ["read_nmea", "is_nmea"]
@@ -70,14 +70,9 @@ def _tod(hhmmss: str) -> float:
 def read_nmea(path: str | os.PathLike[str], date: dt.date | None = None,
               max_bytes: int = 1 << 31) -> GnssData:
     """Read GGA (+ RMC / VTG) sentences of an NMEA log (see the module docstring)."""
-    source = os.fspath(path)
-    try:
-        if os.path.getsize(source) > max_bytes:
-            raise DataError(f"larger than {max_bytes} bytes", source=source)
-        with open(source, "r", encoding="ascii", errors="replace") as fh:
-            lines = fh.read().splitlines()
-    except FileNotFoundError:
-        raise DataError("file not found", source=source) from None
+    # receivers mix binary messages into their NMEA streams: bytes that are not text are
+    # replaced, and the sentences they hit fail their checksum
+    source, lines = text_lines(path, max_bytes, errors="replace")
     gga: list[tuple] = []
     vel: dict[float, tuple[float, float]] = {}
     dates: dict[float, dt.date] = {}

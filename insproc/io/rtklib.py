@@ -43,6 +43,18 @@ def is_pos(path) -> bool:
     return str(path).lower().endswith(".pos")
 
 
+def text_lines(path, max_bytes: int, errors: str = "strict") -> tuple[str, list[str]]:
+    """(source name, lines) of a text log: plain, gzip or ``-``, size-capped (the CSV
+    readers' loader, io.csv._load), UTF-8 (``errors`` as for bytes.decode)."""
+    from insproc.io.csv import _load
+
+    source, data = _load(path, max_bytes)
+    try:
+        return source, data.decode("utf-8", errors=errors).splitlines()
+    except UnicodeDecodeError as exc:
+        raise DataError(f"not text ({exc.reason} at byte {exc.start})", source=source) from None
+
+
 def _dms(text: str) -> float:
     parts = text.split()
     d, m, s = (float(p) for p in parts)
@@ -52,16 +64,7 @@ def _dms(text: str) -> float:
 
 def read_pos(path: str | os.PathLike[str], max_bytes: int = 1 << 31) -> GnssData:
     """Read an RTKLIB ``.pos`` solution file (see the module docstring)."""
-    source = os.fspath(path)
-    try:
-        if os.path.getsize(source) > max_bytes:
-            raise DataError(f"larger than {max_bytes} bytes", source=source)
-        with open(source, "r", encoding="utf-8", errors="strict") as fh:
-            lines = fh.read().splitlines()
-    except FileNotFoundError:
-        raise DataError("file not found", source=source) from None
-    except UnicodeDecodeError as exc:
-        raise DataError(f"not text ({exc.reason} at byte {exc.start})", source=source) from None
+    source, lines = text_lines(path, max_bytes)
     header = None
     for line in lines:
         if line.startswith("%") and ("latitude" in line or "x-ecef" in line):

@@ -307,7 +307,7 @@ def _track_heading_at_start(config: RunConfig, imu: ImuData, gnss: GnssData, spe
     last = int(np.searchsorted(imu.time, t_track[-1])) + 2
     piece = imu.take(slice(0, min(last, len(imu))))
     inc = compute_increments(piece, coning_sculling=config.coning_sculling)
-    _, w_b = imu.as_rates()
+    _, w_b = piece.as_rates()          # the stationary start lies inside the piece
     pos = _wmm_position(config, imu, gnss)
     lam, h = pos if pos is not None else (0.0, 0.0)
     yaw, res = carry_heading_back(inc.dt, inc.alpha_ib_b, inc.upsilon_ib_b, piece.time, roll,

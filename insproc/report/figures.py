@@ -18,11 +18,15 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from insproc import earth
-from insproc.report.plots import COLORS, MAX_POINTS
 from insproc.report.summary import (
     BIAS_GROUPS, FIX_LABELS, SEVERITIES, normalise_events, states_columns,
 )
 from insproc.units import from_si
+
+#: Most points drawn per line (longer series are decimated, keeping their extremes).
+MAX_POINTS = 5000
+#: Colour-blind-safe palette (Okabe-Ito).
+COLORS = ("#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9")
 
 __all__ = [
     "MAX_POINTS",

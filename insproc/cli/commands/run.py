@@ -122,7 +122,7 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
         write_trajectory(_with_status(result.trajectory, status), out.stage("trajectory.csv"))
         if result.forward is not None:
             write_trajectory(_with_status(result.forward, status), out.stage("forward.csv"))
-        if result.forward is None:
+        else:
             out.remove_stale("forward.csv")
         if result.integrity is not None:
             with open(out.stage("integrity.json"), "w", encoding="utf-8") as fh:
