@@ -190,7 +190,11 @@ def run(
     checked = inputs                    # what the input checks see (autotune repeats them)
     if config["integrity.input_checks"]:
         checks = _input_checks(config, imu, inputs.gnss, inputs.mag, inputs.events)
+        all_imu = imu
         imu, gnss_checked, mag_checked = _exclude(checks, imu, inputs.gnss, inputs.mag)
+        if store is not None and len(imu) != len(all_imu):
+            # insproc smooth re-reads the log: it leaves out the same samples
+            store.meta["imu_excluded_times"] = np.setdiff1d(all_imu.time, imu.time).tolist()
         inputs = RunInputs(imu=inputs.imu, gnss=gnss_checked, mag=mag_checked,
                            odometry=inputs.odometry, events=inputs.events)
     # GNSS outages (for evaluation) are removed first: neither the alignment nor the initial
@@ -331,7 +335,7 @@ def _exclude(checks, imu: ImuData, gnss: GnssData | None, mag: MagData | None):
     """The logs without the samples the input checks exclude (the strapdown bridges the IMU's)."""
     from insproc.integrity.inputs import exclusion_mask
 
-    drop = exclusion_mask(checks.events, "imu", imu.time)
+    drop = exclusion_mask(checks.events, "imu", imu.time, np.hstack([imu.gyro, imu.accel]))
     if drop.any() and np.count_nonzero(~drop) >= 2:
         imu = imu.take(~drop)
     if gnss is not None and len(gnss):
@@ -799,6 +803,14 @@ def smooth_stored(store, imu: ImuData) -> tuple[dict, Trajectory, dict]:
     if shift != 0.0:
         imu = replace(imu, time=np.asarray(imu.time, dtype=float) + shift)
     imu = imu.between(t0, t1)
+    gone = meta.get("imu_excluded_times")
+    if gone is not None:
+        try:
+            gone = np.asarray(gone, dtype=np.float64).ravel()
+        except (TypeError, ValueError):
+            raise DataError("invalid imu_excluded_times in the store description",
+                            source="store.json") from None
+        imu = imu.take(~np.isin(imu.time, gone))
     if len(imu) != meta.get("imu_samples"):
         raise DataError(f"the IMU log has {len(imu)} samples in the run's window, the run had "
                         f"{meta.get('imu_samples')}", source=imu.source)

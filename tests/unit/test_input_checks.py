@@ -266,6 +266,62 @@ def test_stale_records_repeated(sim, spec):
     assert _of(check_imu(t, gyro, accel, kind="increment", spec=spec), "repeated_sample") == []
 
 
+def test_stale_records_are_excluded_one_by_one(sim, spec):
+    """The repeated_sample event excludes exactly the re-sent records (given the values), not
+    its span; without the values it excludes nothing."""
+    t, gyro, accel = _imu_arrays(sim)
+    rows = np.arange(t.size)
+    stale = np.arange(1000, t.size, 97)
+    rows[stale] = stale - 1
+    values = np.hstack([gyro[rows], accel[rows]])
+    events = check_imu(t, gyro[rows], accel[rows], kind="increment", spec=spec)
+    rep = _of(events, "repeated_sample")
+    assert len(rep) == 1 and rep[0].action == "excluded" and "dropped" in rep[0].detail
+    drop = exclusion_mask(events, "imu", t, values)
+    expected = np.r_[False, np.all(values[1:] == values[:-1], axis=1)]
+    assert np.array_equal(drop, expected) and drop[stale].all()
+    assert not exclusion_mask(events, "imu", t).any()
+    # other logs are not touched by the IMU's event
+    assert not exclusion_mask(events, "mag", t, values).any()
+
+
+def test_stale_records_dropped_integrate_closer_to_truth():
+    """Why they are dropped: a stale record of a rate log holds the previous rate over an
+    interval whose own sample is lost; without it the trapezoid spans the neighbours.  One axis
+    oscillating at 3 Hz, 20 deg/s, sampled at 100 Hz for 60 s, every 41st record re-sent: the
+    integrated angle against the exact one."""
+    from insproc.nav.increments import compute_increments
+    from insproc.timeseries import ImuData
+
+    f_hz, A = 3.0, np.radians(20.0)
+    t = np.arange(6001) * 0.01
+    w = A * np.sin(2 * np.pi * f_hz * t)
+    angle = A / (2 * np.pi * f_hz) * (1 - np.cos(2 * np.pi * f_hz * t))   # exact integral
+    rows = np.arange(t.size)
+    stale = np.arange(7, t.size - 1, 41)
+    rows[stale] = stale - 1
+    noise = np.random.default_rng(3).normal(0.0, 1e-3, (t.size, 6))   # sensor noise
+    gyro = noise[rows, :3]
+    gyro[:, 1] = w[rows]
+    accel = np.array([0.0, 0.0, -9.8]) + noise[rows, 3:]
+
+    def angle_error(keep):
+        imu = ImuData(time=t[keep], gyro=gyro[keep], accel=accel[keep], kind="rate")
+        inc = compute_increments(imu, coning_sculling=False)
+        theta = np.r_[0.0, np.cumsum(inc.alpha_ib_b[:, 1])]
+        return np.max(np.abs(theta - angle[keep]))
+
+    events = check_imu(t, gyro, accel, kind="rate")
+    drop = exclusion_mask(events, "imu", t, np.hstack([gyro, accel]))
+    assert np.array_equal(np.flatnonzero(drop), stale)
+    kept, dropped = angle_error(np.ones(t.size, bool)), angle_error(~drop)
+    gyro[:, 1] = w                                         # the clean log's own error
+    clean = angle_error(np.ones(t.size, bool))
+    print(f"max angle error: stale records kept {np.degrees(kept):.4f} deg, "
+          f"dropped {np.degrees(dropped):.4f} deg, clean log {np.degrees(clean):.4f} deg")
+    assert dropped < 0.3 * kept
+
+
 def test_rate_change(sim, spec):
     t, gyro, accel = _imu_arrays(sim)
     a, b = int(np.searchsorted(t, 150.0)), int(np.searchsorted(t, 170.0))
