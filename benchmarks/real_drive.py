@@ -8,19 +8,18 @@ solution inside every window with the RTK fixes (fix == 4) that were removed the
 
 Steps
 -----
-1. The whole RTKLIB file gnss_1934_sf.pos -> the canonical GNSS CSV of the data contract
-   (``convert_pos`` of sample_data/drive-0708/make_excerpt.py, the same conversion as the
-   shipped sample), written to the work folder (default benchmarks/data/real_drive/, ignored
-   by git).
-2. Two run configs for the full log, built from configs/examples/drive-0708-sample.yaml (same
-   IMU column map plus ``skip_last_rows: 1`` for the incomplete last line, platform car, same
-   ZUPT thresholds, GNSS sigma_scale and lever arm): ``hand`` keeps the sample's hand-set
-   ``init.attitude``; ``auto`` drops it (the product's automatic alignment).
+1. The reference: the whole RTKLIB file gnss_1934_sf.pos -> the canonical GNSS CSV of the
+   data contract (``convert_pos`` of sample_data/drive-0708/make_excerpt.py, the same
+   conversion as the shipped sample), written to the work folder (default
+   benchmarks/data/real_drive/, ignored by git).  The runs read the .pos file itself.
+2. Two run configs: configs/examples/drive-0708.yaml (the raw logger file and the .pos file
+   as recorded) with its paths made relative to the work folder: ``hand`` as it is, with
+   its hand-set ``init.attitude``; ``auto`` without it (the product's automatic alignment).
 3. ``insproc run CONFIG -o OUT --overwrite --quiet --json --gnss-outage A,B ...`` for each
-   variant and each outage schedule: ``60s/300s`` (60 s every 300 s) and ``30s/90s`` (30 s
-   every 90 s), both starting 100 s after the first IMU epoch (the car moves by then) and
-   keeping only windows that end at least 10 s before the log does.  ``--no-plots`` is added
-   (the PNGs are not used; ``--plots`` leaves them on).
+   variant and each outage schedule: ``60s/300s`` (60 s every 300 s), ``30s/90s`` (30 s
+   every 90 s) and ``60s/180s`` (60 s every 180 s), all starting 100 s after the first IMU
+   epoch (the car moves by then) and keeping only windows that end at least 10 s before the
+   log does.  ``--no-plots`` is added (the PNGs are not used; ``--plots`` leaves them on).
 4. In every window: horizontal error of forward.csv (forward filter) and trajectory.csv (RTS
    smoothed) at the antenna, r_a = r_b + C_b_n l_ba_b with l_ba_b = (0, -0.05, 0) m body FRD,
    the trajectory (100 Hz) interpolated linearly to the GNSS epochs.
@@ -50,7 +49,7 @@ import yaml
 HERE = Path(__file__).resolve().parent           # benchmarks/
 REPO = HERE.parent                                 # the repository root
 SOURCE = REPO.parent / "shared" / "data" / "drive-0708"   # ../shared/data/drive-0708
-SAMPLE_CONFIG = REPO / "configs" / "examples" / "drive-0708-sample.yaml"
+DRIVE_CONFIG = REPO / "configs" / "examples" / "drive-0708.yaml"
 EXCERPT_SCRIPT = REPO / "sample_data" / "drive-0708" / "make_excerpt.py"
 DEFAULT_WORK = HERE / "data" / "real_drive"
 RESULTS = HERE / "real_drive.json"
@@ -59,7 +58,7 @@ INSPROC = REPO / ".venv" / "bin" / "insproc"      # the venv's console script
 LEVER_ARM_B = np.array([0.0, -0.05, 0.0])          # antenna from the IMU, body FRD [m] (README)
 FIX_RTK = 4
 #: outage schedules: name -> (length, period) [s]
-SCHEDULES = {"60s/300s": (60.0, 300.0), "30s/90s": (30.0, 90.0)}
+SCHEDULES = {"60s/300s": (60.0, 300.0), "30s/90s": (30.0, 90.0), "60s/180s": (60.0, 180.0)}
 FIRST_OUTAGE_AFTER = 100.0   # s after the first IMU epoch (the car is at rest for the first ~40 s)
 END_MARGIN = 10.0            # s of GNSS kept after the last window
 MOVING_SPEED = 1.0           # m/s: a GNSS epoch counts as "moving" above this horizontal speed
@@ -95,42 +94,22 @@ def convert_gnss(work: Path) -> Path:
     return path
 
 
-def write_configs(work: Path, gnss_csv: Path) -> dict[str, Path]:
-    """The two run configs for the full log (see the module docstring)."""
-    sample = yaml.safe_load(SAMPLE_CONFIG.read_text())
-    imu_format = dict(sample["imu"]["format"])
-    imu_format["skip_last_rows"] = 1        # the last line is an incomplete recording (README)
-    base = {
-        "imu": {"file": _rel(SOURCE / "imu_1934.csv", work), "format": imu_format,
-                "grade": sample["imu"]["grade"]},
-        "gnss": {"file": _rel(gnss_csv, work), "lever_arm": sample["gnss"]["lever_arm"],
-                 "sigma_scale": sample["gnss"]["sigma_scale"],
-                 "velocity_sigma": sample["gnss"]["velocity_sigma"],
-                 **{k: sample["gnss"][k] for k in ("velocity_latency", "estimate_velocity_latency")
-                    if k in sample["gnss"]}},
-        "platform": "car",
-        "zupt": dict(sample["zupt"]),
-        "nav": dict(sample["nav"]),
-    }
-    if "errors" in sample["imu"]:
-        base["imu"]["errors"] = sample["imu"]["errors"]     # the sample's noise figures
-    for key in ("time_offset", "estimate_time_offset"):
-        if key in sample["imu"]:
-            base["imu"][key] = sample["imu"][key]
-    if "filter" in sample:
-        base["filter"] = dict(sample["filter"])
-    assert np.allclose(base["gnss"]["lever_arm"], LEVER_ARM_B)
+def write_configs(work: Path) -> dict[str, Path]:
+    """The two run configs of the evaluation (see the module docstring): the drive's config
+    with its files' paths made relative to ``work``."""
+    drive = yaml.safe_load(DRIVE_CONFIG.read_text())
+    for section in ("imu", "gnss"):
+        drive[section]["file"] = _rel(DRIVE_CONFIG.parent / drive[section]["file"], work)
+    assert np.allclose(drive["gnss"]["lever_arm"], LEVER_ARM_B)
     configs = {}
     for variant in ("hand", "auto"):
-        cfg = json.loads(json.dumps(base))
-        init = dict(sample["init"])
+        cfg = json.loads(json.dumps(drive))
         if variant == "auto":
-            init.pop("attitude")
-        cfg["init"] = init
+            cfg["init"].pop("attitude")
         path = work / f"drive-0708-full-{variant}.yaml"
         head = (f"# drive-0708, whole log; written by benchmarks/real_drive.py from "
-                f"{_rel(SAMPLE_CONFIG, REPO)}\n# variant {variant}: "
-                + ("hand-set init.attitude of the sample config\n" if variant == "hand"
+                f"{_rel(DRIVE_CONFIG, REPO)}\n# variant {variant}: "
+                + ("its hand-set init.attitude\n" if variant == "hand"
                    else "no init.attitude (automatic alignment)\n"))
         path.write_text(head + yaml.safe_dump(cfg, sort_keys=False, default_flow_style=None))
         configs[variant] = path
@@ -150,8 +129,8 @@ def read_csv(path: Path) -> dict[str, np.ndarray]:
 
 def imu_span() -> tuple[float, float]:
     """First and last IMU epoch [GPS s of week] the run reads (first and last line skipped)."""
-    sample = yaml.safe_load(SAMPLE_CONFIG.read_text())
-    t = sample["imu"]["format"]["time"]
+    drive = yaml.safe_load(DRIVE_CONFIG.read_text())
+    t = drive["imu"]["format"]["time"]
     scale = float(t["scale"])
     offset = float(str(t["offset"]).split()[0])
     lines = (SOURCE / "imu_1934.csv").read_text().splitlines()
@@ -411,7 +390,7 @@ def main() -> None:
     work.mkdir(parents=True, exist_ok=True)
 
     gnss_csv = convert_gnss(work)
-    configs = write_configs(work, gnss_csv)
+    configs = write_configs(work)
     gnss = read_csv(gnss_csv)
     t0, t_end = imu_span()
     schedules = {name: schedule_windows(t0, t_end, *lp) for name, lp in SCHEDULES.items()}

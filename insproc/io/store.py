@@ -6,6 +6,9 @@ file per field (``c00000_Phi.npy`` ...; fields of :mod:`insproc.estimation.histo
 ``P_post`` has rows for the updated epochs only).  :class:`DiskStore`
 keeps chunks in memory until they exceed ``spill_bytes`` and then writes every chunk to disk,
 so a short run never touches the disk (64 MB: about 20 min of a 15-state run at 10 Hz filter epochs) and a long one holds a chunk or two at a time.
+The chunk files are written on a writer thread (NumPy releases the interpreter lock while
+writing), so the forward filter does not wait for the disk; at most ``_MAX_PENDING`` chunks
+wait to be written, and every read, ``save`` and ``discard`` first waits for the writes.
 
 Reading a stored folder (:func:`open_store`) treats it as untrusted: the JSON is checked
 field by field, every ``.npy`` header is read and compared with the declared shapes and the
@@ -19,6 +22,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +31,8 @@ from insproc.errors import DataError
 from insproc.estimation.history import HEAVY_FIELDS, LIGHT_FIELDS, NOMINAL_SIZE, check_chunk
 
 __all__ = ["DiskStore", "open_store", "STORE_FORMAT"]
+
+_MAX_PENDING = 2          # chunks held for the writer thread before append waits
 
 STORE_FORMAT = "insproc-rts-store-3"
 _DTYPES = {"time": "<f8", "index": "<i8", "nominal": "<f8", "dx": "<f8", "updated": "|b1",
@@ -61,6 +67,8 @@ class DiskStore:
         self._memory: dict[int, dict] = {}
         self._held = 0
         self._on_disk = False
+        self._writer: ThreadPoolExecutor | None = None
+        self._pending: list[Future] = []
 
     def append(self, chunk: dict) -> None:
         """Keep a chunk (in memory until ``spill_bytes``, then on disk); the store takes its
@@ -90,10 +98,29 @@ class DiskStore:
         self._on_disk = True
 
     def _write(self, k: int, c: dict) -> None:
-        for name, a in c.items():
-            np.save(self.folder / f"c{k:05d}_{name}.npy", a, allow_pickle=False)
+        """Hand chunk ``k`` to the writer thread (waiting while _MAX_PENDING are queued)."""
+        if self._writer is None:
+            self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="insproc-store")
+        while len(self._pending) >= _MAX_PENDING:
+            self._pending.pop(0).result()
+        self._pending.append(self._writer.submit(_write_chunk, self.folder, k, c))
+
+    def _drain(self) -> None:
+        """Wait for every queued write; the first failure is raised here."""
+        pending, self._pending = self._pending, []
+        for f in pending:
+            f.result()
+
+    def _stop_writer(self) -> None:
+        try:
+            self._drain()
+        finally:
+            if self._writer is not None:
+                self._writer.shutdown(wait=True)
+                self._writer = None
 
     def light(self) -> dict:
+        self._drain()
         out = {name: [] for name in LIGHT_FIELDS}
         for k in range(len(self._sizes)):
             c = self._chunk(k, LIGHT_FIELDS)
@@ -107,6 +134,7 @@ class DiskStore:
     def reversed_chunks(self):
         """The matrices chunk by chunk, last first.  Chunks read from disk land in buffers
         reused for the next chunk: use each before asking for the next."""
+        self._drain()
         buffers: dict = {}
         for k in range(len(self._sizes) - 1, -1, -1):
             yield self._chunk(k, HEAVY_FIELDS, buffers)
@@ -130,6 +158,7 @@ class DiskStore:
         """Write everything (and store.json) to the folder, for ``insproc smooth`` later."""
         if not self._on_disk:
             self._spill()
+        self._stop_writer()
         record = {"format": STORE_FORMAT, "epochs": self.n_epochs, "states": self.n_states,
                   "chunks": self._sizes, "updates": self._updates, "meta": self.meta}
         tmp = self.folder / ".store.json.tmp"
@@ -139,12 +168,22 @@ class DiskStore:
 
     def discard(self) -> None:
         """Drop the chunks and remove the folder's chunk files."""
+        try:
+            self._stop_writer()
+        except OSError:
+            pass                            # the files go anyway
         self._memory.clear()
         if self._on_disk and self.folder.exists():
             shutil.rmtree(self.folder, ignore_errors=True)
 
     def close(self) -> None:
+        self._stop_writer()
         self._memory.clear()
+
+
+def _write_chunk(folder: Path, k: int, c: dict) -> None:
+    for name, a in c.items():
+        np.save(folder / f"c{k:05d}_{name}.npy", a, allow_pickle=False)
 
 
 def _load(path: Path, shape: tuple[int, ...], dtype: str, out: np.ndarray | None = None) -> np.ndarray:

@@ -74,6 +74,22 @@ def _corr(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.dot(a, b) / d) if d > 0 else np.nan
 
 
+def _corr_rows(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`_corr` of every row of ``A`` (m, k) with ``b`` (k,), over the pairs finite in both."""
+    ok = np.isfinite(A) & np.isfinite(b)[None, :]
+    n = np.count_nonzero(ok, axis=1)
+    nn = np.maximum(n, 1)
+    Az = np.where(ok, A, 0.0)
+    bz = np.where(ok, b[None, :], 0.0)
+    da = np.where(ok, Az - (Az.sum(axis=1) / nn)[:, None], 0.0)
+    db = np.where(ok, bz - (bz.sum(axis=1) / nn)[:, None], 0.0)
+    d = np.sqrt(np.einsum("ij,ij->i", da, da) * np.einsum("ij,ij->i", db, db))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.where(d > 0, np.einsum("ij,ij->i", da, db) / np.where(d > 0, d, 1.0), np.nan)
+    r[n < 20] = np.nan
+    return r
+
+
 def imu_time_offset(t_imu: np.ndarray, omega_ib_b: np.ndarray, f_ib_b: np.ndarray,
                     t_gnss: np.ndarray, L_a: np.ndarray, lambda_a: np.ndarray, *,
                     max_shift: float = 1.0, step: float = 0.005,
@@ -123,16 +139,21 @@ def _offset_for_span(t_imu, omega_ib_b, f_ib_b, t_gnss, L_a, lambda_a, max_shift
     n_avg = max(1, int(round(2 * m * dt_g / dt_i)))
     yaw = moving_mean(np.asarray(omega_ib_b, float)[:, 2], n_avg)
     f_h = moving_mean(np.hypot(f_ib_b[:, 0], f_ib_b[:, 1]), n_avg)
-    def rho_at(s: float) -> float:
-        x_y = np.interp(t_g - s, t_i, yaw, left=np.nan, right=np.nan)
-        x_a = np.interp(t_g - s, t_i, f_h, left=np.nan, right=np.nan)
-        pair = [c for c in (_corr(x_y, course_rate), _corr(x_a, a_h)) if np.isfinite(c)]
-        return float(np.mean(pair)) if pair else np.nan
+    def rho_of(shifts: np.ndarray) -> np.ndarray:
+        """Mean of the yaw-rate and the horizontal-force correlations at each shift (the
+        finite ones), all shifts at once."""
+        T = (t_g[None, :] - shifts[:, None]).ravel()
+        x_y = np.interp(T, t_i, yaw, left=np.nan, right=np.nan).reshape(shifts.size, -1)
+        x_a = np.interp(T, t_i, f_h, left=np.nan, right=np.nan).reshape(shifts.size, -1)
+        pair = np.vstack([_corr_rows(x_y, course_rate), _corr_rows(x_a, a_h)])
+        fin = np.isfinite(pair)
+        k = fin.sum(axis=0)
+        return np.where(k > 0, np.where(fin, pair, 0.0).sum(axis=0) / np.maximum(k, 1), np.nan)
 
     used = int(np.count_nonzero(np.isfinite(course_rate)))
     # a coarse search over +-max_shift, then the step grid around its best shift
     coarse = np.arange(-max_shift, max_shift + 2.0 * step, 4.0 * step)
-    rho_c = np.array([rho_at(s) for s in coarse])
+    rho_c = rho_of(coarse)
     if not np.any(np.isfinite(rho_c)):
         return ClockOffset(None, 0.0, None, used, "no overlap of moving GNSS epochs with the IMU")
     kc = int(np.nanargmax(rho_c))
@@ -140,7 +161,7 @@ def _offset_for_span(t_imu, omega_ib_b, f_ib_b, t_gnss, L_a, lambda_a, max_shift
         return ClockOffset(None, float(rho_c[kc]), None, used,
                            f"the best shift is at the edge of +-{max_shift} s")
     shifts = coarse[kc] + step * np.arange(-4, 5)
-    rho = np.array([rho_at(s) for s in shifts])
+    rho = rho_of(shifts)
     k = int(np.nanargmax(rho))
     peak = float(rho[k])
     if peak < min_correlation:

@@ -33,7 +33,7 @@ def drive(tmp_path_factory):
     rd = _real_drive()
     work = tmp_path_factory.mktemp("drive")
     gnss_csv = rd.convert_gnss(work)
-    config = rd.write_configs(work, gnss_csv)["hand"]
+    config = rd.write_configs(work)["hand"]
     t0, t1 = rd.imu_span()
     windows = rd.schedule_windows(t0, t1, 30.0, 90.0)
     return rd, work, config, windows, rd.read_csv(gnss_csv)

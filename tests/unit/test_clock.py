@@ -144,3 +144,20 @@ def test_velocity_latency_in_the_filter(tactical):
             assert abs(rec["applied_s"] - 0.2) < 0.035
     assert nis["lagged"] > 2 * nis["right"], nis
     assert nis["given"] < 1.3 * nis["right"], nis
+
+
+def test_row_correlations_equal_the_scalar_one():
+    """The all-shifts-at-once correlation of the offset search against the plain one, with
+    gaps (NaN) in both series and a row with too few pairs."""
+    from insproc.sensors.clock import _corr, _corr_rows
+
+    rng = np.random.default_rng(5)
+    b = rng.normal(size=300)
+    b[rng.random(300) < 0.1] = np.nan
+    A = 0.7 * b[None, :] + rng.normal(size=(6, 300))
+    A[rng.random(A.shape) < 0.2] = np.nan
+    A[5, 15:] = np.nan                                     # 15 pairs at most: undecided
+    got = _corr_rows(A, b)
+    want = np.array([_corr(a, b) for a in A])
+    np.testing.assert_allclose(got[:5], want[:5], rtol=1e-12)
+    assert np.isnan(got[5]) and np.isnan(want[5])
