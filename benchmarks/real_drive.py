@@ -311,6 +311,10 @@ def make_reports(work: Path, config: Path, schedules: dict, cases: list[dict]) -
     out: dict = {"reference": {"output_dir": _rel(ref_dir, REPO), "run": ref_run}}
     if ref_run["returncode"] == 0:
         gnss = read_csv(Path(work) / "gnss_1934_sf.csv")
+        # the run with all GNSS against every RTK fix
+        out["all_gnss"] = evaluate(ref_dir, gnss, [])["with_gnss"]
+        print("all GNSS, RTK fixes: " + ", ".join(
+            f"{k} RMS {v['rms_m']:.3f} m" for k, v in out["all_gnss"].items()), file=sys.stderr)
         run_info = json.loads((ref_dir / "run.json").read_text())["info"]
         latency = ((run_info.get("initial_state") or {}).get("gnss_velocity_latency") or {}).get(
             "applied_s") or 0.0

@@ -32,7 +32,7 @@ from insproc.estimation.history import HEAVY_FIELDS, LIGHT_FIELDS, NOMINAL_SIZE,
 
 __all__ = ["DiskStore", "open_store", "STORE_FORMAT"]
 
-_MAX_PENDING = 2          # chunks held for the writer thread before append waits
+_MAX_PENDING = 1          # chunks in flight to the writer thread before append waits
 
 STORE_FORMAT = "insproc-rts-store-3"
 _DTYPES = {"time": "<f8", "index": "<i8", "nominal": "<f8", "dx": "<f8", "updated": "|b1",
