@@ -1,5 +1,5 @@
 """The real drive (../shared/data/drive-0708): the vibration-scaled gyro noise on the roughest
-stretch.  The third 30 s outage of the 30 s / 90 s schedule is driven at 14.5 m/s with twice
+stretch, and the stale IMU records dropped.  The third 30 s outage of the 30 s / 90 s schedule is driven at 14.5 m/s with twice
 the body bounce of the rest of the log; with a fixed gyro PSD the forward error there reaches
 ~49 m, with the PSD following the vibration power ~13 m."""
 
@@ -67,3 +67,34 @@ def test_vibration_scaled_gyro_noise_on_the_roughest_stretch(drive):
     assert vib_fwd < 20.0 and vib_fwd < 0.4 * fixed_fwd
     assert vib_smo <= 1.5 and vib_smo < fixed_smo
     assert np.isfinite([fixed_fwd, fixed_smo, vib_fwd, vib_smo]).all()
+
+
+def test_dropping_the_stale_imu_records(drive, monkeypatch):
+    """The logger re-sent 2 % of the IMU records stale (tests/cli/test_check_cli.py counts
+    them); dropped, the trapezoid spans their neighbours.  60 s outages every 300 s, forward
+    maxima: 39.9 / 14.1 m dropped against 54.2 / 17.7 m kept."""
+    from click.testing import CliRunner
+
+    import insproc.integrity.inputs as inputs
+    from insproc.cli.main import cli
+
+    rd, work, config, _, gnss = drive
+    t0, t1 = rd.imu_span()
+    windows = rd.schedule_windows(t0, t1, 60.0, 300.0)
+
+    def maxima(tag):
+        out = work / f"out-stale-{tag}"
+        args = ["run", str(config), "-o", str(out), "--no-plots", "--quiet"]
+        for a, b in windows:
+            args += ["--gnss-outage", f"{a:.3f},{b:.3f}"]
+        result = CliRunner().invoke(cli, args)
+        assert result.exit_code == 0, result.output
+        return [w["forward"]["max_m"] for w in rd.evaluate(out, gnss, windows)["windows"]]
+
+    dropped = maxima("dropped")
+    keep_all = inputs.exclusion_mask
+    monkeypatch.setattr(inputs, "exclusion_mask",
+                        lambda events, sensor, time, values=None: keep_all(events, sensor, time))
+    kept = maxima("kept")
+    print(f"forward maxima, stale records dropped {dropped}, kept {kept}")
+    assert dropped[0] < 0.85 * kept[0] and dropped[1] < kept[1]
