@@ -39,24 +39,30 @@ def drive(tmp_path_factory):
     return rd, work, config, windows, rd.read_csv(gnss_csv)
 
 
-def _third_window_max(drive, vibration: bool) -> tuple[float, float]:
+def _run_windows(drive, config: Path, tag: str, windows) -> list[dict]:
+    """insproc run of ``config`` with GNSS removed in ``windows``: per window the forward and
+    smoothed errors against the RTK fixes (benchmarks/real_drive.py's evaluation)."""
     from click.testing import CliRunner
 
     from insproc.cli.main import cli
 
-    rd, work, config, windows, gnss = drive
-    cfg = yaml.safe_load(config.read_text())
-    cfg.setdefault("filter", {})["vibration_noise"] = vibration
-    path = work / f"vib-{vibration}.yaml"
-    path.write_text(yaml.safe_dump(cfg))
-    out = work / f"out-{vibration}"
-    args = ["run", str(path), "-o", str(out), "--no-plots", "--quiet"]
+    rd, work, _, _, gnss = drive
+    out = work / f"out-{tag}"
+    args = ["run", str(config), "-o", str(out), "--no-plots", "--quiet"]
     for a, b in windows:
         args += ["--gnss-outage", f"{a:.3f},{b:.3f}"]
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 0, result.output
-    ev = rd.evaluate(out, gnss, windows)
-    third = ev["windows"][2]
+    return rd.evaluate(out, gnss, windows)["windows"]
+
+
+def _third_window_max(drive, vibration: bool) -> tuple[float, float]:
+    _, work, config, windows, _ = drive
+    cfg = yaml.safe_load(config.read_text())
+    cfg.setdefault("filter", {})["vibration_noise"] = vibration
+    path = work / f"vib-{vibration}.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    third = _run_windows(drive, path, f"vib-{vibration}", windows)[2]
     return third["forward"]["max_m"], third["smoothed"]["max_m"]
 
 
@@ -73,23 +79,14 @@ def test_dropping_the_stale_imu_records(drive, monkeypatch):
     """The logger re-sent 2 % of the IMU records stale (tests/cli/test_check_cli.py counts
     them); dropped, the trapezoid spans their neighbours.  60 s outages every 300 s, forward
     maxima: 39.9 / 14.1 m dropped against 54.2 / 17.7 m kept."""
-    from click.testing import CliRunner
-
     import insproc.integrity.inputs as inputs
-    from insproc.cli.main import cli
 
-    rd, work, config, _, gnss = drive
+    rd, _, config, _, _ = drive
     t0, t1 = rd.imu_span()
     windows = rd.schedule_windows(t0, t1, 60.0, 300.0)
 
     def maxima(tag):
-        out = work / f"out-stale-{tag}"
-        args = ["run", str(config), "-o", str(out), "--no-plots", "--quiet"]
-        for a, b in windows:
-            args += ["--gnss-outage", f"{a:.3f},{b:.3f}"]
-        result = CliRunner().invoke(cli, args)
-        assert result.exit_code == 0, result.output
-        return [w["forward"]["max_m"] for w in rd.evaluate(out, gnss, windows)["windows"]]
+        return [w["forward"]["max_m"] for w in _run_windows(drive, config, f"stale-{tag}", windows)]
 
     dropped = maxima("dropped")
     keep_all = inputs.exclusion_mask
