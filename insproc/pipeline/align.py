@@ -75,12 +75,34 @@ DECLINATION_SIGMA_DEFAULT = np.radians(0.5)
 DECLINATION_SIGMA_EXTRAPOLATED = np.radians(1.0)
 
 
-def stationary_samples(config: RunConfig, imu: ImuData) -> np.ndarray:
-    """Per-sample rest flags from the configured stationary detector (zupt.* keys)."""
+def stationary_samples(config: RunConfig, imu: ImuData, gnss: GnssData | None = None) -> np.ndarray:
+    """Per-sample rest flags from the configured stationary detector (zupt.* keys).
+
+    With ``gnss`` (velocities), samples within one GNSS interval of an epoch whose horizontal
+    speed exceeds STATIC_GNSS_SPEED and 3 times its sigma are not at rest whatever the IMU shows: a
+    gentle pull-away barely changes the specific force's spread, and zero-velocity updates
+    applied while the vehicle moves hold the solution back (its speed then stays below
+    zupt.max_speed, so nothing else stops them) until the GNSS updates fail their gate.
+    """
     f_b, w_b = imu.as_rates()
-    return stationary_mask(imu.time, f_b, w_b, window_s=config["zupt.window"],
-                           accel_threshold=config["zupt.accel_threshold"],
-                           gyro_threshold=config["zupt.gyro_threshold"])
+    still = stationary_mask(imu.time, f_b, w_b, window_s=config["zupt.window"],
+                            accel_threshold=config["zupt.accel_threshold"],
+                            gyro_threshold=config["zupt.gyro_threshold"])
+    if gnss is None or gnss.v_ea_n is None or len(gnss) < 2 or not still.any():
+        return still
+    speed = np.linalg.norm(np.nan_to_num(gnss.v_ea_n[:, :2], nan=0.0), axis=1)
+    sv = np.full(len(gnss), 0.1) if gnss.sigma_v_n is None else \
+        np.nan_to_num(np.linalg.norm(gnss.sigma_v_n[:, :2], axis=1), nan=0.1)
+    moving = gnss.time[speed > np.maximum(STATIC_GNSS_SPEED, 3.0 * sv)]
+    if moving.size == 0:
+        return still
+    dt_g = float(np.median(np.diff(gnss.time)))
+    lo = np.searchsorted(imu.time, moving - dt_g, side="left")
+    hi = np.searchsorted(imu.time, moving + dt_g, side="right")
+    cover = np.zeros(imu.time.size + 1, dtype=np.int64)
+    np.add.at(cover, lo, 1)
+    np.add.at(cover, hi, -1)
+    return still & ~(np.cumsum(cover[:-1]) > 0)
 
 
 def _wmm_position(config: RunConfig, imu: ImuData, gnss: GnssData | None) -> tuple[float, float] | None:

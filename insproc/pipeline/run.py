@@ -670,7 +670,7 @@ def filter_setup(config: RunConfig, imu: ImuData, odometry=None, gnss=None, mag=
         odometry = None
     stationary = None
     if settings.zupt or settings.zaru or settings.zero_position:
-        stationary = stationary_samples(config, imu)
+        stationary = stationary_samples(config, imu, gnss)
     return spec, settings, odometry, stationary
 
 
