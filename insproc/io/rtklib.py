@@ -62,6 +62,23 @@ def _dms(text: str) -> float:
     return sign * (abs(d) + m / 60.0 + s / 3600.0)
 
 
+_DATE = re.compile(r"(\d{4})/(\d{2})/(\d{2})")
+_TIME = re.compile(r"(\d{2}):(\d{2}):(\d{2})(?:\.(\d{1,6}))?")
+
+
+def _calendar_seconds(date: re.Match, clock: str) -> tuple[int, float]:
+    """Whole seconds since the GPS epoch and the fraction of ``YYYY/MM/DD`` ``HH:MM:SS[.ffffff]``
+    (as datetime would read them: valid dates, hours < 24, minutes and seconds < 60)."""
+    m = _TIME.fullmatch(clock)
+    if m is None:
+        raise ValueError(f"time {clock!r} is not HH:MM:SS[.ffffff]")
+    hh, mm, ss = int(m[1]), int(m[2]), int(m[3])
+    if hh > 23 or mm > 59 or ss > 59:
+        raise ValueError(f"time {clock!r} out of range")
+    days = dt.date(int(date[1]), int(date[2]), int(date[3])).toordinal() - _GPS_EPOCH.toordinal()
+    return days * 86400 + hh * 3600 + mm * 60 + ss, int((m[4] or "0").ljust(6, "0")) * 1e-6
+
+
 def read_pos(path: str | os.PathLike[str], max_bytes: int = 1 << 31) -> GnssData:
     """Read an RTKLIB ``.pos`` solution file (see the module docstring)."""
     source, lines = text_lines(path, max_bytes)
@@ -95,12 +112,10 @@ def read_pos(path: str | os.PathLike[str], max_bytes: int = 1 << 31) -> GnssData
             continue
         p = line.split()
         try:
-            if re.fullmatch(r"\d{4}/\d{2}/\d{2}", p[0]):
-                stamp = dt.datetime.strptime(p[0] + " " + p[1], "%Y/%m/%d %H:%M:%S.%f"
-                                             if "." in p[1] else "%Y/%m/%d %H:%M:%S")
-                td = stamp - _GPS_EPOCH
-                whole = td.days * 86400 + td.seconds + int(offset)   # exact integer seconds
-                frac = td.microseconds * 1e-6
+            date = _DATE.fullmatch(p[0])
+            if date:
+                whole, frac = _calendar_seconds(date, p[1])
+                whole += int(offset)
             else:
                 w, tow = int(p[0]), float(p[1])
                 whole = w * int(_WEEK) + int(np.floor(tow)) + int(offset)

@@ -1,9 +1,12 @@
 """RTKLIB .pos solution files read as GNSS data."""
 
+import datetime as dt
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from insproc import earth
 from insproc.errors import DataError
@@ -64,3 +67,20 @@ def test_the_real_drive_solution_file():
     g = read_gnss(POS)
     assert len(g) == 2197 and int(np.sum(g.fix == 4)) == 2189 and int(np.sum(g.fix == 5)) == 8
     assert g.time[0] == pytest.approx(243258.499) and np.all(np.diff(g.time) > 0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.datetimes(min_value=dt.datetime(1980, 1, 6), max_value=dt.datetime(2100, 1, 1)),
+       st.sampled_from([0, 1, 2, 3, 6]))
+def test_calendar_stamps_read_as_datetime_reads_them(stamp, digits):
+    """The .pos calendar time stamps (GPST) against datetime.strptime's reading."""
+    from insproc.io.rtklib import _DATE, _GPS_EPOCH, _calendar_seconds
+
+    date = stamp.strftime("%Y/%m/%d")
+    clock = stamp.strftime("%H:%M:%S") + ("." + stamp.strftime("%f")[:digits] if digits else "")
+    fmt = "%Y/%m/%d %H:%M:%S.%f" if digits else "%Y/%m/%d %H:%M:%S"
+    td = dt.datetime.strptime(date + " " + clock, fmt) - _GPS_EPOCH
+    assert _calendar_seconds(_DATE.fullmatch(date), clock) == \
+        (td.days * 86400 + td.seconds, td.microseconds * 1e-6)
+    with pytest.raises(ValueError):
+        _calendar_seconds(_DATE.fullmatch(date), "24:00:00")
