@@ -123,6 +123,8 @@ filter:
   g_sensitivity: false
   # estimate a land vehicle's tyre-sideslip coefficient for the lateral NHC (1 extra state)
   sideslip: false
+  # estimate a land vehicle's suspension pitch per m/s^2 of longitudinal acceleration for the vertical NHC (1 extra state; v_z = k v_x a_x)
+  suspension_pitch: false
   # scale the gyro noise PSD by the vibration power of the angular rates relative to the log's median, never below 1 (rough stretches of a land vehicle's ride)
   vibration_noise: false
   # factor on the IMU noise PSDs of the system noise

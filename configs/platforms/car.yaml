@@ -1,7 +1,8 @@
 # Land vehicle: non-holonomic constraints while moving, with the tyre sideslip in turns
-# estimated as a state (v_y = -k v_x a_lat); zero-velocity updates at stops.  The sensor scale
+# (v_y = -k v_x a_lat) and the body's pitch on its suspension under acceleration (v_z =
+# k_p v_x a_x) estimated as states; zero-velocity updates at stops.  The sensor scale
 # factors and cross-couplings are estimated: gyro scale errors in turns dominate the heading
 # error otherwise.
 zupt: {enabled: true, zaru: false, zero_position: false, window: 0.5 s, accel_threshold: 0.3 m/s^2, gyro_threshold: 1.0 deg/s, sigma: 0.02 m/s, max_speed: 0.3 m/s}
 nhc: {enabled: true, sigma_lateral: 0.1 m/s, sigma_vertical: 0.1 m/s, yaw_rate_threshold: 2.865 deg/s, min_speed: 0.5 m/s}
-filter: {accel_errors: true, gyro_errors: true, sideslip: true}
+filter: {accel_errors: true, gyro_errors: true, sideslip: true, suspension_pitch: true}

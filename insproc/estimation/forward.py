@@ -141,6 +141,7 @@ class FilterSettings:
     init_sigma_mounting: float = np.radians(2.0)
     init_sigma_sideslip: float = np.radians(1.0)
     init_sigma_odometer_scale: float = 0.02
+    init_sigma_suspension_pitch: float = 0.01
     init_sigma_g_sensitivity: float = 5e-5
     zupt: bool = False
     zaru: bool = False
@@ -358,6 +359,8 @@ def _initial_covariance(settings: FilterSettings, init: NavState) -> np.ndarray:
         P[s["slip"], s["slip"]] = settings.init_sigma_sideslip ** 2
     if "odo_k" in lay:
         P[s["odo_k"], s["odo_k"]] = settings.init_sigma_odometer_scale ** 2
+    if "dive" in lay:
+        P[s["dive"], s["dive"]] = settings.init_sigma_suspension_pitch ** 2
     if "G_g" in lay:
         P[s["G_g"], s["G_g"]] = np.eye(9) * settings.init_sigma_g_sensitivity ** 2
     return P
@@ -514,6 +517,8 @@ def run_forward(
     C_b_v = np.array(settings.C_b_v, dtype=float)
     slip_k = 0.0
     odo_k = float(settings.odometry_scale_factor)
+    dive_k = 0.0                           # suspension pitch per m/s^2 (the dive state)
+    o_dive = lay.slices["dive"].start if "dive" in lay else -1
 
     def history_tail(q0: int, q1: int) -> None:
         hb.nominal[q0:q1, NOMINAL["l_ba_b"]] = l_ba
@@ -727,6 +732,11 @@ def run_forward(
                 lateral = len(comps) == 2
                 z_c, H_c = nhc_model(vel, C, w_b, C_b_v, l_bv, lay.size, lateral, offsets[1],
                                      offsets[3], o_mount, o_slip, slip_k)
+                if o_dive >= 0:     # the vertical row: v_z = k v_x a_x
+                    va = meas.suspension_pitch_regressor(vel, C, f_b, C_b_v,
+                                                         earth.gravity_ned(pos[0], pos[2]))
+                    z_c[-1] += dive_k * va
+                    H_c[-1, o_dive] = va
                 sig_v = settings.nhc_sigma_vertical
                 r_c = np.array([sig_lat * sig_lat, sig_v * sig_v]) if lateral \
                     else np.array([sig_v * sig_v])
@@ -762,6 +772,8 @@ def run_forward(
                 slip_k -= float(x[lay.slices["slip"]][0])
             if "odo_k" in lay:
                 odo_k -= float(x[lay.slices["odo_k"]][0])
+            if o_dive >= 0:
+                dive_k -= float(x[o_dive])
             o_pos[e - ob], o_vel[e - ob], o_C[e - ob] = pos, vel, C
         record(k_e, e)
         if rec:
@@ -824,6 +836,8 @@ def run_forward(
         stats["sideslip_rad_per_m_s2"] = slip_k
     if "odo_k" in lay:
         stats["odometer_scale_factor"] = odo_k
+    if o_dive >= 0:
+        stats["suspension_pitch_rad_per_m_s2"] = dive_k
     stats["scale_cross_coupling"] = {"M_a": M_a.tolist(), "M_g": M_g.tolist()}
     if "G_g" in lay:
         stats["g_sensitivity_rad_per_s_per_m_s2"] = G_g.tolist()

@@ -52,6 +52,7 @@ __all__ = [
     "zero_position",
     "zaru",
     "nhc",
+    "suspension_pitch_regressor",
     "odometry_velocity",
     "magnetic_heading",
     "heading_constraint",
@@ -586,6 +587,36 @@ def nhc(v_eb_n: np.ndarray, C_b_n: np.ndarray, omega_ib_b: np.ndarray, C_b_v: np
     v_v, Hf = _vehicle_velocity(v, C, w_b, C_bv, l, L_b, layout)
     sig = np.array([sig_all[c] for c in comps])
     return Measurement("nhc", -v_v[rows], Hf[rows], np.diag(sig * sig), comps)   # eq. 101
+
+
+def suspension_pitch_regressor(v_eb_n: np.ndarray, C_b_n: np.ndarray, f_ib_b: np.ndarray,
+                               C_b_v: np.ndarray, g_n: np.ndarray) -> float:
+    """``v_x a_x`` of the vertical NHC's suspension-pitch model (the ``dive`` state).
+
+    A car's body pitches on its suspension under longitudinal acceleration (nose down
+    braking, up accelerating), by ``theta = k a_x`` for a vehicle constant ``k`` [rad per
+    m/s^2]; the IMU's x axis then leaves the velocity, which follows the road, and the body z
+    axis (down) takes ``v_z = v_x sin(theta) = k v_x a_x`` of it (small angles).  With the
+    state the vertical constraint's innovation is ``z = -v_z + k v_x a_x`` and the state's
+    column ``+v_x a_x`` (the module's convention: ``z = H x`` for the error ``x = k^ - k``),
+    linear in ``k`` alone (the attitude enters ``a_x`` through gravity only at second order).
+    Vehicle frame: ``v_v = C_b_v C_n_b v_eb_n``; ``a_v = C_b_v (f_ib_b + C_n_b g_n)``.
+
+    Parameters
+    ----------
+    v_eb_n : (3,) velocity, NED [m/s]; C_b_n : (3, 3); f_ib_b : (3,) compensated specific
+        force, body [m/s^2]; C_b_v : (3, 3) mounting; g_n : (3,) gravity, NED [m/s^2].
+
+    Returns
+    -------
+    float
+        ``v_x a_x`` [m^2/s^3].
+    """
+    C_nb = np.asarray(C_b_n, dtype=float).T
+    C_bv = np.asarray(C_b_v, dtype=float)
+    v_v = C_bv @ (C_nb @ np.asarray(v_eb_n, dtype=float))
+    a_v = C_bv @ (np.asarray(f_ib_b, dtype=float) + C_nb @ np.asarray(g_n, dtype=float))
+    return float(v_v[0] * a_v[0])
 
 
 def odometry_velocity(v_eb_n: np.ndarray, C_b_n: np.ndarray, omega_ib_b: np.ndarray,

@@ -75,6 +75,7 @@ OPTIONAL_BLOCKS: dict[str, tuple[str, int, tuple[str, ...]]] = {
     "sideslip": ("slip", 1, ("slip_k",)),
     "g_sensitivity": ("G_g", 9, tuple(f"gg_{r}{c}" for r in "xyz" for c in "xyz")),
     "odometer_scale": ("odo_k", 1, ("odo_k",)),
+    "suspension_pitch": ("dive", 1, ("dive_k",)),
 }
 
 
@@ -138,7 +139,8 @@ class StateLayout:
                      accel_cross_coupling: bool = False, gyro_cross_coupling: bool = False,
                      lever_arm: bool = False, mounting: bool = False,
                      sideslip: bool = False, g_sensitivity: bool = False,
-                     odometer_scale: bool = False) -> "StateLayout":
+                     odometer_scale: bool = False,
+                     suspension_pitch: bool = False) -> "StateLayout":
         """The core 15 states of Groves eq. 67 plus the optional blocks that are switched on.
 
         Parameters
@@ -159,6 +161,11 @@ class StateLayout:
         odometer_scale : bool
             Odometer scale-factor error ``odo_k`` (1) [-]: the wheel odometry measures
             ``(1 + k)`` times the speed of the vehicle reference point.
+        suspension_pitch : bool
+            Suspension pitch coefficient ``dive`` (1) [rad per m/s^2]: a land vehicle's body
+            pitches by ``k a_x`` on its suspension under longitudinal acceleration, so the
+            vertical NHC becomes ``v_z = k v_x a_x``
+            (:func:`insproc.estimation.measurements.suspension_pitch_regressor`).
 
         Returns
         -------
@@ -168,7 +175,8 @@ class StateLayout:
                  "accel_cross_coupling": accel_cross_coupling,
                  "gyro_cross_coupling": gyro_cross_coupling,
                  "lever_arm": lever_arm, "mounting": mounting, "sideslip": sideslip,
-                 "g_sensitivity": g_sensitivity, "odometer_scale": odometer_scale}
+                 "g_sensitivity": g_sensitivity, "odometer_scale": odometer_scale,
+                 "suspension_pitch": suspension_pitch}
         blocks = [(name, size) for name, size, _ in CORE_BLOCKS]
         blocks += [OPTIONAL_BLOCKS[k][:2] for k in OPTIONAL_BLOCKS if flags[k]]
         return cls(tuple(blocks))

@@ -130,6 +130,7 @@ OPTIONS: tuple[Option, ...] = (
     Option("filter.mounting", False, "estimate the IMU-to-vehicle mounting angles for NHC (3 extra states)", "bool"),
     Option("filter.g_sensitivity", False, "estimate the gyro g-dependent bias matrix (9 extra states)", "bool"),
     Option("filter.sideslip", False, "estimate a land vehicle's tyre-sideslip coefficient for the lateral NHC (1 extra state)", "bool"),
+    Option("filter.suspension_pitch", False, "estimate a land vehicle's suspension pitch per m/s^2 of longitudinal acceleration for the vertical NHC (1 extra state; v_z = k v_x a_x)", "bool"),
     Option("filter.vibration_noise", False, "scale the gyro noise PSD by the vibration power of the angular rates relative to the log's median, never below 1 (rough stretches of a land vehicle's ride)", "bool"),
     Option("filter.noise_scale", 1.0, "factor on the IMU noise PSDs of the system noise", "float", minimum=0.0, exclusive_minimum=True),
     Option("filter.autotune", False, "tune the noise scales before the run (GNSS sigma scale, NHC and magnetic-heading sigmas, IMU noise PSD scale) by maximising the forward filter's innovation log-likelihood; the chosen factors go to run.json and the report", "bool"),

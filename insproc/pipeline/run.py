@@ -563,7 +563,8 @@ def filter_settings(config: RunConfig, spec) -> "FilterSettings":
         accel_scale=config["filter.accel_errors"], accel_cross_coupling=config["filter.accel_errors"],
         gyro_scale=config["filter.gyro_errors"], gyro_cross_coupling=config["filter.gyro_errors"],
         lever_arm=config["filter.lever_arm"], mounting=config["filter.mounting"],
-        sideslip=config["filter.sideslip"], g_sensitivity=config["filter.g_sensitivity"])
+        sideslip=config["filter.sideslip"], g_sensitivity=config["filter.g_sensitivity"],
+        suspension_pitch=config["filter.suspension_pitch"])
     return FilterSettings(
         spec=spec,
         layout=layout,

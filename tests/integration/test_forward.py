@@ -166,9 +166,10 @@ def test_outage_sigma_agrees_with_predict(car):
 
 
 def test_consumer_car_with_vehicle_constraints_and_magnetometer():
-    """Consumer MEMS IMU, 1.5 m GNSS, magnetometer, NHC with the sideslip state: heading RMS
-    <= 1 deg after convergence; in the 60 s outages max error <= 6 m and >= 3x smaller than
-    without the constraints."""
+    """Consumer MEMS IMU, 1.5 m GNSS, magnetometer, NHC with the sideslip and suspension-pitch
+    states: heading RMS <= 1 deg after convergence; in the 60 s outages max error <= 6 m and
+    >= 3x smaller than without the constraints; the simulated car's sideslip (0.25 deg) and
+    squat (0.3 deg per m/s^2) estimated within 30 %."""
     scen, sim = simulate("car-consumer.yaml", 3)
     spec = load_grade("consumer")
     init = dict(init_sigma_r_n=(1.5,) * 3, init_sigma_v_n=(0.1,) * 3,
@@ -177,7 +178,8 @@ def test_consumer_car_with_vehicle_constraints_and_magnetometer():
     for name, kw in (("gnss", {}), ("car", dict(nhc=True, mag_heading=True,
                                                  declination=np.radians(0.5)))):
         layout = StateLayout.from_options(accel_scale=True, gyro_scale=True, accel_cross_coupling=True,
-                                          gyro_cross_coupling=True, sideslip=name == "car")
+                                          gyro_cross_coupling=True, sideslip=name == "car",
+                                          suspension_pitch=name == "car")
         s = FilterSettings(spec=spec, layout=layout, l_ba_b=scen.gnss.l_ba_b, **init, **kw)
         res = run_forward(sim.imu, true_init(sim.truth), s, gnss=sim.gnss, mag=sim.mag)
         dr, out, inside = _split(scen, sim, res)
@@ -189,6 +191,12 @@ def test_consumer_car_with_vehicle_constraints_and_magnetometer():
             yaw = np.angle(np.exp(1j * yaw))
             assert np.degrees(np.sqrt(np.mean(yaw[t > 100] ** 2))) <= 1.0
             assert res.stats["sideslip_rad_per_m_s2"] == pytest.approx(np.radians(0.25), rel=0.3)
+            assert scen.attitude.pitch_per_long_accel == np.radians(0.3)     # the simulated squat
+            assert res.stats["suspension_pitch_rad_per_m_s2"] == \
+                pytest.approx(scen.attitude.pitch_per_long_accel, rel=0.3)
+    print(f"60 s outage maxima: GNSS only {maxima['gnss']}, with NHC + magnetometer "
+          f"{maxima['car']}; squat {np.degrees(res.stats['suspension_pitch_rad_per_m_s2']):.3f} "
+          f"deg per m/s^2, sideslip {np.degrees(res.stats['sideslip_rad_per_m_s2']):.3f} deg")
     assert np.all(maxima["car"] <= 6.0)
     assert np.all(maxima["gnss"] >= 3 * maxima["car"])
 

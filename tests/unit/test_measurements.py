@@ -494,3 +494,26 @@ def test_measurement_validates_itself():
         me.Measurement("x", np.zeros(2), np.zeros((2, 15)), np.eye(3), ("a", "b"))
     with pytest.raises(ValueError, match="labels"):
         me.Measurement("x", np.zeros(2), np.zeros((2, 15)), np.eye(2), ("a",))
+
+
+@pytest.mark.parametrize("a_x", [-3.0, -0.5, 0.8, 2.5])
+def test_suspension_pitch_model_explains_the_body_pitch_on_the_suspension(a_x):
+    """A car on a 2 deg slope at 12 m/s, its body pitched by k a_x on the suspension (k = 0.3
+    deg per m/s^2), the velocity along the road: the vertical NHC's innovation is v_z = v
+    sin(k a_x) without the model, and what is left with it is second order."""
+    from insproc.attitude import euler_to_dcm
+    from insproc.earth import gravity_ned
+    from insproc.estimation.measurements import nhc, suspension_pitch_regressor
+
+    k, slope, v = np.radians(0.3), np.radians(2.0), 12.0
+    L, h = np.radians(40.0), 1600.0
+    g_n = gravity_ned(L, h)
+    v_n = v * np.array([np.cos(slope), 0.0, -np.sin(slope)])            # along the road
+    a_n = a_x * np.array([np.cos(slope), 0.0, -np.sin(slope)])
+    C = euler_to_dcm(np.array([0.0, slope + k * a_x, 0.0]))            # C_b_n
+    f_b = C.T @ (a_n - g_n)
+    m = nhc(v_n, C, np.zeros(3), np.eye(3), np.zeros(3), 0.1, 0.1, INS15, ("z",))
+    va = suspension_pitch_regressor(v_n, C, f_b, np.eye(3), g_n)
+    assert m.z[0] == pytest.approx(-v * np.sin(k * a_x), rel=1e-9)      # the violation
+    assert va == pytest.approx(v * a_x * np.cos(k * a_x) ** 2, rel=1e-9)
+    assert abs(m.z[0] + k * va) < 1e-3 * abs(m.z[0])                   # explained

@@ -1,11 +1,12 @@
 """The real drive (../shared/data/drive-0708): the vibration-scaled gyro noise on the roughest
-stretch, and the stale IMU records dropped.  The third 30 s outage of the 30 s / 90 s schedule is driven at 14.5 m/s with twice
+stretch, the stale IMU records dropped, and the car's suspension pitch estimated.  The third 30 s outage of the 30 s / 90 s schedule is driven at 14.5 m/s with twice
 the body bounce of the rest of the log; with a fixed gyro PSD the forward error there reaches
 ~49 m, with the PSD following the vibration power ~13 m."""
 
 from __future__ import annotations
 
 import importlib.util
+import json
 import sys
 from pathlib import Path
 
@@ -78,7 +79,7 @@ def test_vibration_scaled_gyro_noise_on_the_roughest_stretch(drive):
 def test_dropping_the_stale_imu_records(drive, monkeypatch):
     """The logger re-sent 2 % of the IMU records stale (tests/cli/test_check_cli.py counts
     them); dropped, the trapezoid spans their neighbours.  60 s outages every 300 s, forward
-    maxima: 39.9 / 14.1 m dropped against 54.2 / 17.7 m kept."""
+    maxima: 39.9 / 8.8 m dropped against 53.3 / 12.5 m kept."""
     import insproc.integrity.inputs as inputs
 
     rd, _, config, _, _ = drive
@@ -95,3 +96,28 @@ def test_dropping_the_stale_imu_records(drive, monkeypatch):
     kept = maxima("kept")
     print(f"forward maxima, stale records dropped {dropped}, kept {kept}")
     assert dropped[0] < 0.85 * kept[0] and dropped[1] < kept[1]
+
+
+def test_suspension_pitch_state_on_the_real_drive(drive):
+    """The car preset's suspension-pitch state: the drive's car pitches 0.23 deg per m/s^2
+    (a passenger car's squat and dive: a few tenths of a degree per m/s^2), and the second
+    60 s outage of the 60 s / 300 s schedule, which brakes to a stop and pulls away, drops
+    from 14.1 m (state off) to 8.8 m forward."""
+    rd, work, config, _, _ = drive
+    t0, t1 = rd.imu_span()
+    windows = rd.schedule_windows(t0, t1, 60.0, 300.0)
+    found = {}
+    for on in (False, True):
+        cfg = yaml.safe_load(config.read_text())
+        cfg.setdefault("filter", {})["suspension_pitch"] = on
+        path = work / f"susp-{on}.yaml"
+        path.write_text(yaml.safe_dump(cfg))
+        rows = _run_windows(drive, path, f"susp-{on}", windows)
+        found[on] = [w["forward"]["max_m"] for w in rows]
+    stats = json.loads((work / "out-susp-True" / "run.json").read_text())["stats"]["filter"]
+    k = stats["suspension_pitch_rad_per_m_s2"]
+    print(f"suspension pitch {np.degrees(k):.3f} deg per m/s^2; forward maxima off {found[False]}, "
+          f"on {found[True]}")
+    assert np.radians(0.1) < k < np.radians(0.5)
+    assert found[True][1] < 0.75 * found[False][1]
+    assert found[True][0] < 1.05 * found[False][0]
