@@ -75,6 +75,8 @@ EVENT_TYPES: dict[str, str] = {
     "incomplete_line": "a first or last line of a log that looks cut short",
     "malformed_line": "a line that cannot be read as a row of numbers",
     "skipped_line": "a line skipped by the column map (skip_rows, skip_last_rows)",
+    "dropped_message": "messages of a message log (MCAP, ROS bag) the reader cannot use and drops "
+                       "(NaN or all-zero fields, no fix, another frame, malformed, repeated stamps)",
 }
 
 _RANK = {s: i for i, s in enumerate(SEVERITIES)}

@@ -863,6 +863,22 @@ def read_inputs(cfg) -> tuple[ImuData, GnssData | None, MagData | None, Odometry
     return out["imu"], out["gnss"], out["mag"], out["odometry"]
 
 
+def message_drop_events(cfg) -> list:
+    """Integrity events (``dropped_message``, one per input and reason) for the messages the
+    message-log readers dropped (:func:`mcap_readers` records them in ``cfg.raw``)."""
+    from insproc.integrity.events import IntegrityEvent
+
+    events = []
+    for name, rec in sorted((cfg.raw.get("message_drops") or {}).items()):
+        for reason, count in rec["dropped"].items():
+            events.append(IntegrityEvent(
+                sensor=name, channel="*", t_start=None, t_end=None, type="dropped_message",
+                severity="warning", action="excluded", samples=int(count),
+                detail=f"{count} of {rec['messages']} messages on {rec['topic']} in "
+                       f"{rec['log']} dropped: {reason.replace('_', ' ')}"))
+    return events
+
+
 def mcap_readers(cfg, read_imu, read_gnss, read_mag):
     """The run's readers, made to read the inputs of a config that names a message log
     (MCAP file or ROS bag).
@@ -904,10 +920,16 @@ def mcap_readers(cfg, read_imu, read_gnss, read_mag):
             values[f"{name}.file"] = shown
             sections[name] = InputConfig(shown, section.format)
     raw = cfg.raw
+    drops = {name: {"log": f, **{k: v for k, v in logs[f].info[name].items()
+                                 if k in ("topic", "messages", "dropped")}}
+             for name, f in origin.items() if name in logs[f].info
+             and logs[f].info[name].get("dropped")}
+    if drops:
+        raw = {**raw, "message_drops": drops}
     imu_log = logs.get(origin.get("imu", ""))
     if imu_log is not None and imu_log.info.get("mounting"):
         mounting = imu_log.info["mounting"]
-        raw = {**cfg.raw, "mounting": {"log": origin["imu"], **mounting}}
+        raw = {**raw, "mounting": {"log": origin["imu"], **mounting}}
         if mounting.get("imu", {}).get("source") == "tf" and imu_log.C_s_b_imu is not None:
             from insproc.io.columnmap import ColumnMap
 

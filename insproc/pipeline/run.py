@@ -189,7 +189,7 @@ def run(
     checks = None
     checked = inputs                    # what the input checks see (autotune repeats them)
     if config["integrity.input_checks"]:
-        checks = _input_checks(config, imu, inputs.gnss, inputs.mag, inputs.events)
+        checks = input_checks(config, imu, inputs.gnss, inputs.mag, inputs.events)
         all_imu = imu
         imu, gnss_checked, mag_checked = _exclude(checks, imu, inputs.gnss, inputs.mag)
         if store is not None and len(imu) != len(all_imu):
@@ -291,8 +291,8 @@ def run(
     return result
 
 
-def _input_checks(config: RunConfig, imu: ImuData, gnss: GnssData | None, mag: MagData | None,
-                  extra: tuple = ()):
+def input_checks(config: RunConfig, imu: ImuData | None, gnss: GnssData | None,
+                 mag: MagData | None, extra: tuple = ()):
     """The input checks of insproc.integrity.inputs on the loaded logs (in the IMU's sensor
     axes, where a range, a saturation or a stuck channel belongs to one sensor axis)."""
     from types import SimpleNamespace
@@ -300,8 +300,9 @@ def _input_checks(config: RunConfig, imu: ImuData, gnss: GnssData | None, mag: M
     from insproc.integrity.inputs import check_inputs
 
     C_s_b = np.asarray(getattr(config.imu.format, "C_s_b", np.eye(3)), dtype=float)
-    imu_s = SimpleNamespace(time=imu.time, gyro=imu.gyro @ C_s_b, accel=imu.accel @ C_s_b,
-                            kind=imu.kind, source=imu.source, frame="sensor")
+    imu_s = None if imu is None else SimpleNamespace(
+        time=imu.time, gyro=imu.gyro @ C_s_b, accel=imu.accel @ C_s_b, kind=imu.kind,
+        source=imu.source, frame="sensor")
     try:
         spec = imu_spec(config)
     except ConfigError:
@@ -310,7 +311,7 @@ def _input_checks(config: RunConfig, imu: ImuData, gnss: GnssData | None, mag: M
         if config.init.has_position else None
     hard = None if config["mag.hard_iron"] is None else np.asarray(config["mag.hard_iron"], float)
     soft = None if config["mag.soft_iron"] is None else np.asarray(config["mag.soft_iron"], float)
-    if gnss is not None and len(gnss):
+    if imu is not None and gnss is not None and len(gnss):
         g = gnss.between(float(imu.time[0]) - 1.0, float(imu.time[-1]) + 1.0)
         gnss = g if len(g) else None
     return check_inputs(imu_s, gnss, mag, imu_spec=spec, position=position,
@@ -326,7 +327,7 @@ def _gnss_kept(config: RunConfig, inputs: RunInputs) -> int | None:
     if inputs.gnss is None:
         return None
     imu = inputs.imu.between(config.start, config.end)
-    checks = _input_checks(config, imu, inputs.gnss, inputs.mag, inputs.events)
+    checks = input_checks(config, imu, inputs.gnss, inputs.mag, inputs.events)
     _, gnss, _ = _exclude(checks, imu, inputs.gnss, inputs.mag)
     return None if gnss is None else len(gnss)
 

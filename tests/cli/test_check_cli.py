@@ -277,3 +277,51 @@ def test_sample_config_runs_fast(cli_runner):
     assert result.exit_code in (0, 1), result.output
     assert "verdict:" in result.stdout
     assert elapsed < 10.0
+
+
+def test_check_reads_message_logs(cli_runner, tmp_path):
+    """`insproc check` on an MCAP log: the messages decoded as the run decodes them, the
+    checks on them, and the messages the reader dropped reported (one event per reason);
+    `insproc run` records the same events in integrity.json."""
+    from tests.mcap_helpers import imu_msg, write_log
+
+    t0, dt, n = 1_700_000_000.0, 0.01, 3000
+    t = t0 + dt * np.arange(n)
+    rng = np.random.default_rng(1)
+    gyro = rng.normal(0.0, 1e-3, (n, 3))
+    accel = np.array([0.0, 0.0, 9.81]) + rng.normal(0.0, 1e-2, (n, 3))     # FLU, at rest
+    msgs = [(tk, imu_msg(tk, gk, ak)) for tk, gk, ak in zip(t, gyro, accel)]
+    msgs[100] = (t[100], imu_msg(t[100], (np.nan, 0, 0), accel[100]))
+    msgs[200] = (t[200], imu_msg(t[200], (0, 0, 0), (0, 0, 0)))
+    msgs[300] = (t[300], msgs[300][1][:60])
+    for k in range(1000, 1400):                                            # 4 s stuck gyro x
+        msgs[k] = (t[k], imu_msg(t[k], (gyro[1000, 0], gyro[k, 1], gyro[k, 2]), accel[k]))
+    log = write_log(tmp_path / "bad.mcap", {"/imu": ("sensor_msgs/msg/Imu", msgs)})
+    result = invoke(cli_runner, ["check", "--imu", log, "--json"])
+    assert result.exit_code == 1, result.output
+    record = json.loads(result.stdout)
+    by = {}
+    for e in record["events"]:
+        by.setdefault(e["type"], []).append(e)
+    drops = {e["detail"].rsplit(": ", 1)[1]: e["samples"] for e in by["dropped_message"]}
+    assert drops == {"nan": 1, "zero": 1, "malformed": 1}
+    assert all(e["sensor"] == "imu" and e["action"] == "excluded" for e in by["dropped_message"])
+    stuck = by["stuck"][0]
+    assert stuck["channel"] == "gyro_x" and stuck["t_start"] == pytest.approx(t[1000], abs=0.02)
+    assert record["sensors"]["imu"]["samples"] == n - 3
+    # the run reports the dropped messages too
+    out = tmp_path / "out"
+    result = invoke(cli_runner, ["run", "--imu", log, "-o", out, "--quiet", "--no-plots",
+                                 "--init-att", "0,0,0", "--init-pos", "40,-105,1600"])
+    assert result.exit_code == 0, result.output
+    events = json.loads((out / "integrity.json").read_text())["input"]["events"]
+    assert sorted(e["detail"].rsplit(": ", 1)[1] for e in events
+                  if e["type"] == "dropped_message") == ["malformed", "nan", "zero"]
+
+
+@pytest.mark.skipif(not (SHARED_DATA / "husky-mcap").exists(), reason="husky log not present")
+def test_check_husky_log_is_clean(cli_runner):
+    result = invoke(cli_runner, ["check", REPO / "configs" / "examples" / "husky-mcap.yaml", "--json"])
+    assert result.exit_code == 0, result.output
+    record = json.loads(result.stdout)
+    assert record["verdict"] == "clean" and record["sensors"]["imu"]["samples"] > 10000

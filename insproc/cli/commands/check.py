@@ -69,7 +69,11 @@ def input_check_report(cfg):
         raise ConfigError("no input log given", source="imu.file",
                           hint="set imu.file, gnss.file or mag.file in the config, or pass "
                                "--imu/--gnss/--mag PATH")
+    from insproc.io.mcap_input import is_mcap
+
     start, end = cfg.start, cfg.end
+    if any(f is not None and is_mcap(f) for f in (cfg.imu.file, cfg.gnss.file, cfg.mag.file)):
+        return _message_log_report(cfg)
     imu = read_imu_raw(cfg.imu.file, cfg.imu.format) if cfg.imu.file is not None else None
     gnss = read_gnss_raw(cfg.gnss.file, cfg.gnss.format) if cfg.gnss.file is not None else None
     mag = read_mag_raw(cfg.mag.file, cfg.mag.format) if cfg.mag.file is not None else None
@@ -95,6 +99,22 @@ def input_check_report(cfg):
         decimal_year=cfg["time.date"], mag_hard_iron_b=hard, mag_soft_iron=soft,
         gnss_sigma_scale=cfg["gnss.sigma_scale"], gnss_default_sigma_r_n=cfg["gnss.sigma"],
         gnss_default_sigma_v_n=cfg["gnss.velocity_sigma"], extra_events=extra)
+
+
+def _message_log_report(cfg):
+    """The input checks of a config that reads an MCAP file or ROS bag: the logs read as the
+    run reads them (messages decoded, the IMU in its log's axes and rotated back for the
+    checks), the messages the readers dropped as ``dropped_message`` events."""
+    from insproc.io.csv import read_gnss, read_imu, read_mag
+    from insproc.io.mcap_input import mcap_readers, message_drop_events
+    from insproc.pipeline.run import input_checks
+
+    cfg, r_imu, r_gnss, r_mag, _ = mcap_readers(cfg, read_imu, read_gnss, read_mag)
+    logs = [None if section.file is None else reader(section.file, section.format)
+            for section, reader in ((cfg.imu, r_imu), (cfg.gnss, r_gnss), (cfg.mag, r_mag))]
+    if cfg.start is not None or cfg.end is not None:
+        logs = [None if x is None else x.between(cfg.start, cfg.end) for x in logs]
+    return input_checks(cfg, *logs, tuple(message_drop_events(cfg)))
 
 
 def _imu_spec(cfg):

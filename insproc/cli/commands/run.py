@@ -54,7 +54,7 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     from insproc.errors import ConfigError
     from insproc.io.csv import (read_gnss, read_imu, read_mag, read_trajectory, write_table,
                                 write_trajectory)
-    from insproc.io.mcap_input import is_mcap, mcap_readers
+    from insproc.io.mcap_input import is_mcap, mcap_readers, message_drop_events
     from insproc.io.outputs import OutputDir
     from insproc.io.report_files import REPORT_OUTPUTS, write_report
     from insproc.io.store import DiskStore
@@ -99,6 +99,7 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     warmup.start()          # numba's one-time set-up runs while polars reads the inputs
     read_events: list = []
     cfg, read_imu, read_gnss, read_mag, odometry = mcap_readers(cfg, read_imu, read_gnss, read_mag)
+    read_events += message_drop_events(cfg)
     imu = _read_or_repair(read_imu, "imu", cfg.imu, read_events)
     gnss = _read_or_repair(read_gnss, "gnss", cfg.gnss, read_events) if cfg.gnss.file is not None else None
     mag = read_mag(cfg.mag.file, cfg.mag.format) if cfg.mag.file is not None else None
