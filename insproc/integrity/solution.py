@@ -44,6 +44,8 @@ STATUS_BITS: dict[int, str] = {
     4: "a measurement was rejected by the innovation gate at the nearest filter epoch",
     8: "outside the platform's operational envelope (speed, angular rate or height)",
     16: "inside a window whose innovation statistics (NIS) failed their chi-square test",
+    32: "the protection level's GNSS-fault term is limited (insproc.integrity.protection "
+        "MAX_SIGMA): the level may not bound a faulty fix at the integrity risk",
 }
 
 

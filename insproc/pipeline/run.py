@@ -454,7 +454,8 @@ def _protection(config: RunConfig, result: RunResult) -> dict | None:
 
 
 def protection_columns(inputs: dict, epochs: dict, *, smoothed: bool):
-    """Output times -> ``{"hpl": ..., "vpl": ...}`` [m] from the JSON-safe record of
+    """Output times -> ``{"hpl": ..., "vpl": ..., "_status": ...}`` (levels [m]; bits for the
+    status column, :data:`insproc.integrity.solution.STATUS_BITS` 32) from the JSON-safe record of
     :func:`_protection` (kept in a smoother store, so that ``insproc smooth`` writes the same
     columns) and the solution's epochs (``time``, ``P_r_n``; forward: ``P_r_n_prior``)."""
     from insproc.integrity.protection import levels_at
@@ -465,7 +466,9 @@ def protection_columns(inputs: dict, epochs: dict, *, smoothed: bool):
 
     def columns(t: np.ndarray) -> dict:
         lv = levels_at(t, te, P, prior, inputs, smoothed=smoothed)
-        return {"hpl": lv["hpl"], "vpl": lv["vpl"]}
+        # "_status": bits for the status column (32: the fault term was limited)
+        return {"hpl": lv["hpl"], "vpl": lv["vpl"],
+                "_status": np.where(lv["limited"], 32, 0).astype(np.int64)}
 
     return columns
 

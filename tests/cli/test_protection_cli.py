@@ -96,3 +96,16 @@ def test_protection_levels_can_be_turned_off(tmp_path, cli_runner):
     header = (out / "trajectory.csv").read_text().split("\n", 1)[0].split(",")
     assert header[-1] == "status" and "hpl" not in header
     assert json.loads((out / "integrity.json").read_text())["protection_levels"] is None
+
+
+def test_status_bit_32_marks_the_limited_fault_term(outputs):
+    """Where the GNSS-fault term of the protection level is limited the status column says
+    so (bit 32): as many rows as integrity.json counts, and their HPL is the limit."""
+    both, fwd = outputs
+    t = _table(both / "trajectory.csv")
+    limited = (t["status"].astype(np.int64) & 32) > 0
+    rec = json.loads((both / "integrity.json").read_text())["protection_levels"]
+    assert limited.sum() == rec["fault_term_limited_epochs"] > 0
+    assert "32" in json.loads((both / "integrity.json").read_text())["status_bits"]
+    # the smooth command writes the same column
+    np.testing.assert_array_equal(_table(fwd / "smoothed.csv")["status"], t["status"])

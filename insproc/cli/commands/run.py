@@ -308,7 +308,11 @@ class WithStatus:
             if self.status is not None:
                 extra["status"] = self.status(piece.time)
             if self.columns is not None:
-                extra.update(self.columns(piece.time))
+                cols = dict(self.columns(piece.time))
+                bits = cols.pop("_status", None)
+                extra.update(cols)
+                if bits is not None and "status" in extra:
+                    extra["status"] = extra["status"] | bits
             yield replace(piece, extra=extra)
 
 
