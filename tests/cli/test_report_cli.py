@@ -8,6 +8,7 @@ import json
 import shutil
 import subprocess
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -159,6 +160,8 @@ def shifted_truth(sim, tmp_path, dt):
     ("states_without_time", ["states.csv", "'time'"]),
     ("innovations_bad_cell", ["innovations.csv:3", "normalised"]),
     ("missing_file", ["nowhere.csv", "not found"]),
+    ("run_not_a_run", ["run.json", "not an insproc run.json"]),
+    ("run_bad_json", ["run.json", "not valid JSON"]),
 ])
 def test_bad_input_is_one_line_and_exit_2(sim, tmp_path, case, fragments):
     traj = sim / "trajectory.csv"
@@ -190,6 +193,10 @@ def test_bad_input_is_one_line_and_exit_2(sim, tmp_path, case, fragments):
         extra = ["--innovations", p]
     elif case == "missing_file":
         traj = tmp_path / "nowhere.csv"
+    elif case in ("run_not_a_run", "run_bad_json"):
+        p = tmp_path / "run.json"
+        p.write_text('{"info": {}}' if case == "run_not_a_run" else '{"stats": ')
+        extra = ["--run", p]
     out = tmp_path / "rep"
     result = invoke(["report", traj, *extra, "-o", out])
     assert_one_line_error(result, *fragments)
@@ -303,3 +310,23 @@ def test_bad_outage_file_names_the_line(sim, tmp_path):
     p.write_text("8,14\n22,27,30\n")
     result = invoke(["report", sim / "trajectory.csv", "--outages", p, "-o", tmp_path / "rep"])
     assert_one_line_error(result, "windows.txt:2", "START,END")
+
+
+def test_run_json_gives_the_runs_own_tuning_diagnostics(tmp_path):
+    """`insproc report` of a run's outputs with its run.json: the tuning diagnostics read as
+    the run's own report (the accepted/rejected counts decide the wording)."""
+    sample = Path(__file__).resolve().parents[2] / "configs" / "examples" / "drive-0708-sample.yaml"
+    run = tmp_path / "run"
+    result = invoke(["run", sample, "-o", run, "--no-plots", "--quiet", "--end", "243330"])
+    assert result.exit_code == 0, result.output
+
+    def diagnostics(folder):
+        text = (folder / "report.md").read_text()
+        return text[text.index("## Tuning diagnostics"):].split("\n## ", 1)[0]
+
+    args = ["report", run / "trajectory.csv", "--states", run / "states.csv",
+            "--innovations", run / "innovations.csv", "--no-plots", "--quiet"]
+    assert invoke(args + ["--run", run / "run.json", "-o", tmp_path / "with"]).exit_code == 0
+    assert invoke(args + ["-o", tmp_path / "without"]).exit_code == 0
+    assert diagnostics(tmp_path / "with") == diagnostics(run)
+    assert diagnostics(tmp_path / "without") != diagnostics(run)

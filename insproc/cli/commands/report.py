@@ -33,6 +33,31 @@ def _windows(values: tuple[str, ...]) -> list[tuple[float, float]]:
     return windows
 
 
+def _filter_stats(path: str) -> dict | None:
+    """``stats.filter`` of a run.json (None when the run had no filter)."""
+    import json
+
+    from insproc.errors import DataError
+
+    p = Path(path)
+    try:
+        if p.stat().st_size > 64 * 2**20:
+            raise DataError("implausibly large for a run.json", source=str(p))
+        record = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DataError("file not found", source=str(p)) from None
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise DataError(f"not valid JSON ({exc})", source=str(p)) from None
+    stats = record.get("stats") if isinstance(record, dict) else None
+    if not isinstance(stats, dict):
+        raise DataError("not an insproc run.json (no stats)", source=str(p))
+    filt = stats.get("filter")
+    if filt is not None and not (isinstance(filt, dict) and
+                                 isinstance(filt.get("measurements", {}), dict)):
+        raise DataError("stats.filter is not a table of filter statistics", source=str(p))
+    return filt
+
+
 @click.command("report")
 @click.argument("trajectory", type=click.Path(dir_okay=False))
 @click.option("--truth", "truth", default=None, type=click.Path(dir_okay=False),
@@ -44,6 +69,9 @@ def _windows(values: tuple[str, ...]) -> list[tuple[float, float]]:
               help="states.csv of the run (estimated biases and their sigmas).")
 @click.option("--innovations", "innovations_path", default=None, type=click.Path(dir_okay=False),
               help="innovations.csv of the run (normalised innovations per measurement type).")
+@click.option("--run", "run_path", default=None, type=click.Path(dir_okay=False),
+              help="run.json of the run: its filter statistics (accepted and rejected updates "
+                   "per measurement) make the tuning diagnostics as specific as the run's own.")
 @click.option("--gnss", "gnss_path", default=None, type=click.Path(dir_okay=False),
               help="GNSS fixes (gnss.csv layout): availability, fix quality, track map.")
 @click.option("--lever-arm", "lever_arm", default=None, metavar="X,Y,Z",
@@ -61,7 +89,8 @@ def _windows(values: tuple[str, ...]) -> list[tuple[float, float]]:
               show_default=True, help="Summary on stdout: a few lines, or the report.json content.")
 @click.option("--quiet", is_flag=True, help="No summary (text format).")
 def report_command(trajectory: str, truth: str | None, outages: tuple[str, ...],
-                   states_path: str | None, innovations_path: str | None, gnss_path: str | None,
+                   states_path: str | None, innovations_path: str | None, run_path: str | None,
+                   gnss_path: str | None,
                    lever_arm: str | None, min_overlap: float | None, plots: bool, output_dir: str,
                    overwrite: bool, fmt: str, quiet: bool) -> None:
     """Report on TRAJECTORY (trajectory.csv layout): errors against --truth with the outage
@@ -83,14 +112,16 @@ def report_command(trajectory: str, truth: str | None, outages: tuple[str, ...],
     states = read_states(states_path) if states_path is not None else None
     innovations = read_innovations(innovations_path) if innovations_path is not None else None
     gnss = read_gnss(gnss_path) if gnss_path is not None else None
+    filter_stats = _filter_stats(run_path) if run_path is not None else None
     files = {name: str(p) for name, p in (("trajectory", trajectory), ("reference", truth),
                                           ("states", states_path), ("innovations", innovations_path),
-                                          ("gnss", gnss_path)) if p is not None}
+                                          ("run", run_path), ("gnss", gnss_path)) if p is not None}
     report = build_report(traj, reference, windows, states=states, innovations=innovations,
                           gnss=gnss, info={"command": "insproc report", "files": files},
                           l_ba_b=l_ba_b,
                           min_overlap=DEFAULT_MIN_OVERLAP if min_overlap is None else min_overlap,
-                          title=f"insproc report: {Path(trajectory).name}", figures=plots)
+                          title=f"insproc report: {Path(trajectory).name}", figures=plots,
+                          filter_stats=filter_stats)
     with out:
         write_report(out, report)
 
