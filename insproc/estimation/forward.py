@@ -37,7 +37,7 @@ from insproc.estimation.history import NOMINAL, HistoryBuffer, MemoryStore
 from insproc.estimation.propagation import (advance_plain, core_noise, feed_back,
                                              gnss_position_velocity, joseph_update, layout_offsets,
                                              mean_compensated, nhc_model, propagate_core,
-                                             record_nominal, shift_window)
+                                             record_nominal, shift_window, suspension_pitch_term)
 from insproc.estimation.states import INS15, StateLayout
 from insproc.estimation.vibration import gyro_noise_factor, vibration_level
 from insproc.nav.increments import compute_increments
@@ -733,8 +733,7 @@ def run_forward(
                 z_c, H_c = nhc_model(vel, C, w_b, C_b_v, l_bv, lay.size, lateral, offsets[1],
                                      offsets[3], o_mount, o_slip, slip_k)
                 if o_dive >= 0:     # the vertical row: v_z = k v_x a_x
-                    va = meas.suspension_pitch_regressor(vel, C, f_b, C_b_v,
-                                                         earth.gravity_ned(pos[0], pos[2]))
+                    va = suspension_pitch_term(vel, C, f_b, C_b_v, pos[0], pos[2])
                     z_c[-1] += dive_k * va
                     H_c[-1, o_dive] = va
                 sig_v = settings.nhc_sigma_vertical

@@ -444,6 +444,21 @@ def nhc_model(v, C, w_b, C_bv, l, n, lateral, o_sg, o_mg, o_mount, o_slip, slip_
 
 
 @numba.njit(cache=True)
+def suspension_pitch_term(v, C, f_b, C_bv, L, h):
+    """Compiled twin of measurements.suspension_pitch_regressor with the gravity of
+    (L, h): ``v_x a_x`` in the vehicle frame [m^2/s^3]."""
+    g_N, g_D = earth.gravity_ned_components(L, h)
+    vx = 0.0
+    ax = 0.0
+    for j in range(3):
+        vb = C[0, j] * v[0] + C[1, j] * v[1] + C[2, j] * v[2]
+        gb = C[0, j] * g_N + C[2, j] * g_D
+        vx += C_bv[0, j] * vb
+        ax += C_bv[0, j] * (f_b[j] + gb)
+    return vx * ax
+
+
+@numba.njit(cache=True)
 def feed_back(pos, vel, C, b_a, b_g, M_a, M_g, G_g, x, o_sa, o_sg, o_ma, o_mg, o_Gg):
     """Compiled closed-loop correction (Groves eqs. 91-93 and sec. VI.E), in place.
 

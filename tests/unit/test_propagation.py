@@ -109,6 +109,21 @@ def test_compiled_nhc_matches_the_reference(name, lateral, rng):
         assert np.allclose(H, H_ref, rtol=1e-13, atol=1e-13)
 
 
+def test_compiled_suspension_pitch_term_matches_the_reference(rng):
+    from insproc import earth
+    from insproc.estimation import measurements as meas
+    from insproc.estimation.propagation import suspension_pitch_term
+
+    for _ in range(20):
+        C = euler_to_dcm(rng.uniform(-1, 1, 3))
+        C_b_v = euler_to_dcm(rng.uniform(-0.05, 0.05, 3))
+        v, f = rng.normal(size=3) * 10, rng.normal(size=3) * 3 + np.array([0, 0, -9.8])
+        L, h = rng.uniform(-1.4, 1.4), rng.uniform(-100, 5000)
+        want = meas.suspension_pitch_regressor(v, C, f, C_b_v, earth.gravity_ned(L, h))
+        assert suspension_pitch_term(v, C, f, C_b_v, L, h) == pytest.approx(want, rel=1e-12,
+                                                                          abs=1e-12)
+
+
 @pytest.mark.parametrize("name", ["15", "33"])
 def test_compiled_feedback_matches_the_reference(name, rng):
     from insproc.estimation.correction import apply_correction
