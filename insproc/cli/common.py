@@ -21,15 +21,19 @@ def load_run_config(config_path: str | None, overrides: dict, origin: dict[str, 
     A ConfigError is re-addressed to where the bad value came from: the command-line option
     that set it, or the config file and the line of the key.
     """
+    data, lines, base_dir = read_config_file(config_path)
+    return resolve_run_config(data, lines, base_dir, config_path, overrides, origin)
+
+
+def read_config_file(config_path: str | None) -> tuple[dict, dict[str, int], Path]:
+    """A config file's data, the line of every key, and the folder its paths are relative to
+    (no file: empty, and the working directory)."""
     from insproc.io.configfile import load_config_file
 
-    data: dict = {}
-    lines: dict[str, int] = {}
-    base_dir = Path.cwd()
-    if config_path is not None:
-        data, lines = load_config_file(config_path)
-        base_dir = Path(config_path).resolve().parent
-    return resolve_run_config(data, lines, base_dir, config_path, overrides, origin)
+    if config_path is None:
+        return {}, {}, Path.cwd()
+    data, lines = load_config_file(config_path)
+    return data, lines, Path(config_path).resolve().parent
 
 
 def resolve_run_config(data: dict, lines: dict[str, int], base_dir: Path, config_path: str | None,

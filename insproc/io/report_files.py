@@ -34,7 +34,8 @@ import numpy as np
 from insproc.errors import DataError
 from insproc.io.csv import MAX_DECOMPRESSED_BYTES, _load
 
-__all__ = ["REPORT_OUTPUTS", "read_states", "read_innovations", "read_outages", "write_report"]
+__all__ = ["REPORT_OUTPUTS", "read_states", "read_innovations", "read_outages", "read_filter_stats",
+           "write_report"]
 
 #: Names :func:`write_report` creates in the output folder (for ``OutputDir.check_free``).
 REPORT_OUTPUTS = ("report.md", "report.html", "report.json", "figures")
@@ -206,6 +207,25 @@ def _json_windows(doc: Any, source: str) -> list[tuple[float, float]]:
         else:
             raise DataError(f"outage window {item!r} is not [start, end]", source)
     return out
+
+
+def read_filter_stats(path: str | os.PathLike[str], *, max_bytes: int = 64 * 2**20) -> dict | None:
+    """``stats.filter`` of an ``insproc run`` run.json (None when the run had no filter)."""
+    source, data = _load(path, max_bytes)
+    try:
+        record = json.loads(data.decode("utf-8-sig"))
+    except UnicodeDecodeError as exc:
+        raise DataError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", source) from None
+    except json.JSONDecodeError as exc:
+        raise DataError(f"not valid JSON ({exc.msg})", source, exc.lineno) from None
+    stats = record.get("stats") if isinstance(record, dict) else None
+    if not isinstance(stats, dict):
+        raise DataError("not an insproc run.json (no stats)", source)
+    filt = stats.get("filter")
+    if filt is not None and not (isinstance(filt, dict)
+                                 and isinstance(filt.get("measurements", {}), dict)):
+        raise DataError("stats.filter is not a table of filter statistics", source)
+    return filt
 
 
 def read_outages(path: str | os.PathLike[str], *,

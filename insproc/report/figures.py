@@ -382,6 +382,15 @@ def bias_figure(fig, states: Mapping[str, Any], outages: Sequence[tuple[float, f
     return fig
 
 
+def _empty_figure(fig, title: str, text: str):
+    """``fig`` as one blank panel saying ``text`` (a figure with nothing to draw)."""
+    ax = fig.add_subplot(1, 1, 1)
+    ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes)
+    ax.set_title(title)
+    ax.set_axis_off()
+    return fig
+
+
 def innovations_figure(fig, innovations: Mapping[str, Any], t0: float | None = None,
                        max_types: int = 6):
     """Normalised innovations (innovation / predicted sigma, dimensionless) against time, one
@@ -394,11 +403,7 @@ def innovations_figure(fig, innovations: Mapping[str, Any], t0: float | None = N
     acc = np.asarray(innovations["accepted"]).astype(bool)
     types = list(dict.fromkeys(kind.tolist()))[:max_types]
     if not types:
-        ax = fig.add_subplot(1, 1, 1)
-        ax.text(0.5, 0.5, "no measurements", ha="center", va="center", transform=ax.transAxes)
-        ax.set_title("Normalised innovations")
-        ax.set_axis_off()
-        return fig
+        return _empty_figure(fig, "Normalised innovations", "no measurements")
     t0 = float(time[0]) if t0 is None else float(t0)
     ax0 = None
     for row, name in enumerate(types):
@@ -477,11 +482,7 @@ def nis_windows_figure(fig, diagnostics: Mapping[str, Any], t0: float | None = N
     windows outside the band marked, 1 (the expected value) dashed."""
     types = list((diagnostics.get("types") or {}).items())[:max_types]
     if not types:
-        ax = fig.add_subplot(1, 1, 1)
-        ax.text(0.5, 0.5, "no measurements", ha="center", va="center", transform=ax.transAxes)
-        ax.set_title("NIS per measurement type")
-        ax.set_axis_off()
-        return fig
+        return _empty_figure(fig, "NIS per measurement type", "no measurements")
     starts = [w for _, d in types for w in d["windows"]["start_s"]]
     t0 = (float(min(starts)) if starts else 0.0) if t0 is None else float(t0)
     ax0 = None

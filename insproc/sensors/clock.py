@@ -65,17 +65,9 @@ def _track_velocity(t_g: np.ndarray, L_a, lambda_a, span: float):
     return v_n, v_e, m, dt_g
 
 
-def _corr(a: np.ndarray, b: np.ndarray) -> float:
-    ok = np.isfinite(a) & np.isfinite(b)
-    if np.count_nonzero(ok) < 20:
-        return np.nan
-    a, b = a[ok] - a[ok].mean(), b[ok] - b[ok].mean()
-    d = np.sqrt(np.dot(a, a) * np.dot(b, b))
-    return float(np.dot(a, b) / d) if d > 0 else np.nan
-
-
 def _corr_rows(A: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """:func:`_corr` of every row of ``A`` (m, k) with ``b`` (k,), over the pairs finite in both."""
+    """Correlation coefficient of every row of ``A`` (m, k) with ``b`` (k,), over the pairs
+    finite in both (NaN with fewer than 20 pairs or no spread)."""
     ok = np.isfinite(A) & np.isfinite(b)[None, :]
     n = np.count_nonzero(ok, axis=1)
     nn = np.maximum(n, 1)

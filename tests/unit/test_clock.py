@@ -149,7 +149,15 @@ def test_velocity_latency_in_the_filter(tactical):
 def test_row_correlations_equal_the_scalar_one():
     """The all-shifts-at-once correlation of the offset search against the plain one, with
     gaps (NaN) in both series and a row with too few pairs."""
-    from insproc.sensors.clock import _corr, _corr_rows
+    from insproc.sensors.clock import _corr_rows
+
+    def _corr(a, b):                     # the plain correlation over the finite pairs
+        ok = np.isfinite(a) & np.isfinite(b)
+        if np.count_nonzero(ok) < 20:
+            return np.nan
+        a, b = a[ok] - a[ok].mean(), b[ok] - b[ok].mean()
+        d = np.sqrt(np.dot(a, a) * np.dot(b, b))
+        return float(np.dot(a, b) / d) if d > 0 else np.nan
 
     rng = np.random.default_rng(5)
     b = rng.normal(size=300)

@@ -15,20 +15,13 @@ def _load_config(config_path: str | None, calibration: str | None, overrides: di
                  origin: dict[str, str]):
     """The run config and the ``ahrs:`` options of a config file (+ a magcal calibration +
     command-line overrides); errors re-addressed to the file and line or the option."""
-    from pathlib import Path
-
-    from insproc.cli.common import readdress, resolve_run_config
+    from insproc.cli.common import read_config_file, readdress, resolve_run_config
     from insproc.errors import ConfigError
     from insproc.io.configfile import load_config_file
     from insproc.pipeline.ahrs import resolve_ahrs_options
     from insproc.pipeline.config import resolve_config
 
-    data: dict = {}
-    lines: dict[str, int] = {}
-    base_dir = Path.cwd()
-    if config_path is not None:
-        data, lines = load_config_file(config_path)
-        base_dir = Path(config_path).resolve().parent
+    data, lines, base_dir = read_config_file(config_path)
     ahrs_section = data.pop("ahrs", None)
     if calibration is not None:
         cal, cal_lines = load_config_file(calibration)

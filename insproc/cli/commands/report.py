@@ -33,31 +33,6 @@ def _windows(values: tuple[str, ...]) -> list[tuple[float, float]]:
     return windows
 
 
-def _filter_stats(path: str) -> dict | None:
-    """``stats.filter`` of a run.json (None when the run had no filter)."""
-    import json
-
-    from insproc.errors import DataError
-
-    p = Path(path)
-    try:
-        if p.stat().st_size > 64 * 2**20:
-            raise DataError("implausibly large for a run.json", source=str(p))
-        record = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DataError("file not found", source=str(p)) from None
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise DataError(f"not valid JSON ({exc})", source=str(p)) from None
-    stats = record.get("stats") if isinstance(record, dict) else None
-    if not isinstance(stats, dict):
-        raise DataError("not an insproc run.json (no stats)", source=str(p))
-    filt = stats.get("filter")
-    if filt is not None and not (isinstance(filt, dict) and
-                                 isinstance(filt.get("measurements", {}), dict)):
-        raise DataError("stats.filter is not a table of filter statistics", source=str(p))
-    return filt
-
-
 @click.command("report")
 @click.argument("trajectory", type=click.Path(dir_okay=False))
 @click.option("--truth", "truth", default=None, type=click.Path(dir_okay=False),
@@ -97,7 +72,8 @@ def report_command(trajectory: str, truth: str | None, outages: tuple[str, ...],
     windows and consistency, GNSS, filter measurements and biases, figures."""
     from insproc.io.csv import read_gnss, read_trajectory
     from insproc.io.outputs import OutputDir
-    from insproc.io.report_files import REPORT_OUTPUTS, read_innovations, read_states, write_report
+    from insproc.io.report_files import (REPORT_OUTPUTS, read_filter_stats, read_innovations,
+                                         read_states, write_report)
     from insproc.report.document import build_report
     from insproc.report.metrics import DEFAULT_MIN_OVERLAP
     from insproc.units import parse_vector
@@ -112,7 +88,7 @@ def report_command(trajectory: str, truth: str | None, outages: tuple[str, ...],
     states = read_states(states_path) if states_path is not None else None
     innovations = read_innovations(innovations_path) if innovations_path is not None else None
     gnss = read_gnss(gnss_path) if gnss_path is not None else None
-    filter_stats = _filter_stats(run_path) if run_path is not None else None
+    filter_stats = read_filter_stats(run_path) if run_path is not None else None
     files = {name: str(p) for name, p in (("trajectory", trajectory), ("reference", truth),
                                           ("states", states_path), ("innovations", innovations_path),
                                           ("run", run_path), ("gnss", gnss_path)) if p is not None}
