@@ -20,9 +20,23 @@ def load_run_config(config_path: str | None, overrides: dict, origin: dict[str, 
 
     A ConfigError is re-addressed to where the bad value came from: the command-line option
     that set it, or the config file and the line of the key.
+
+    The ``ahrs:`` section (the options of ``insproc ahrs``) is validated too and kept in
+    ``raw``, so that one config file serves ``run``, ``ahrs`` and ``config validate``.
     """
+    from insproc.pipeline.ahrs import resolve_ahrs_options
+
     data, lines, base_dir = read_config_file(config_path)
-    return resolve_run_config(data, lines, base_dir, config_path, overrides, origin)
+    ahrs_section = data.pop("ahrs", None)
+    if ahrs_section is not None:
+        try:
+            resolve_ahrs_options(ahrs_section)
+        except ConfigError as exc:
+            raise readdress(exc, str(config_path), lines) from None
+    cfg = resolve_run_config(data, lines, base_dir, config_path, overrides, origin)
+    if ahrs_section is not None:
+        cfg.raw["ahrs"] = ahrs_section
+    return cfg
 
 
 def read_config_file(config_path: str | None) -> tuple[dict, dict[str, int], Path]:
