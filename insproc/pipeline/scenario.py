@@ -45,7 +45,7 @@ from typing import Any, Callable
 import numpy as np
 
 from insproc.errors import ConfigError
-from insproc.sensors.gait import GaitSpec, StepTruth
+from insproc.sensors.gait import MOUNTS, GaitSpec, StepTruth
 from insproc.sensors.simulate import (
     PLATFORMS, SEGMENT_TYPES, AttitudeModel, GnssSimSpec, MagSimSpec, Segment, build_gait_profile,
     build_profile, simulate_gnss, simulate_imu, simulate_mag,
@@ -165,6 +165,7 @@ GAIT_KEYS = {
     "surge": "m", "lateral": "m", "roll_sway": "deg", "pitch_sway": "deg", "yaw_sway": "deg",
     "stance_fraction": "1", "run_stance_fraction": "1", "stair_stance_fraction": "1",
     "foot_lift": "m", "foot_pitch": "deg", "foot_offset": "m",
+    "arm_swing": "deg", "thigh_swing": "deg", "device_yaw": "deg",
 }
 
 
@@ -217,8 +218,9 @@ def _gait(data: Any, platform: str) -> GaitSpec | None:
     if platform != "pedestrian":
         raise ConfigError("a gait needs platform: pedestrian", source="gait")
     mount = g.get("mount", "body")
-    if mount not in ("body", "foot"):
-        raise ConfigError(f"mount must be body or foot, got {mount!r}", source="gait.mount")
+    if mount not in MOUNTS:
+        raise ConfigError(f"mount must be one of {', '.join(MOUNTS)}, got {mount!r}",
+                          source="gait.mount")
     values = {}
     for key, unit in GAIT_KEYS.items():
         if key in g:

@@ -58,14 +58,49 @@ from the course at the previous rest to the course at the heel strike.  After th
 of a bout, a closing swing brings the foot to the path's rest position if it is more than
 5 cm away.  Between swings everything is exactly constant, so a stance phase is exactly
 stationary.
+
+Hand-held device (right hand or right trouser pocket)
+-----------------------------------------------------
+The device hangs on a limb of the walker.  The walker frame W has its origin at the trunk
+point of the body mount (with its surge, sway and bounce), x along the path, y to the right,
+z down, and turns with the course chi only.  A limb pivots at ``pivot`` (W, m) about W's
+lateral axis by the angle theta(t); the device sits at ``radius`` (limb frame, m) from the
+pivot with the fixed attitude ``C_b_H`` (roll, pitch, yaw ``device`` in the limb frame)::
+
+    theta = lvl * (theta_0 + Theta cos(k pi dphi))          (k = 1: stride, 2: step frequency)
+    o_W   = pivot + hand(t) + R_y(theta) radius             (hand: small oscillation of the pivot)
+    C_b_n = R_z(chi + psi_s) R_y(theta) C_b_H               (psi_s: yaw sway, texting only)
+    omega_nb_n = (chi' + psi_s') u_D + R_z(chi + psi_s) theta' u_y
+
+with R_y(theta) the rotation about the lateral axis (theta > 0 swings the limb forward).
+o_W is added to the trunk offset, and the device's velocity and acceleration follow exactly
+from the turning W frame; the Euler angles are those of C_b_n and their rates come from
+omega_nb_b (the inverse of the zyx Euler kinematics).  The mounts:
+
+texting   the phone in front of the chest (0.35 m ahead of and 0.25 m above the trunk point),
+          screen up, its top raised 30 deg; the hand follows the trunk with small residual
+          motion (5 mm along, 8 mm across at the stride frequency, 5 mm vertical), a pitch nod
+          of 1.5 deg at the step frequency and the trunk's yaw sway: device yaw = course
+          + ``device_yaw`` (default 0) +- ``yaw_sway``.
+swinging  in the hanging right hand: a pendulum about the shoulder (0.45 m above, 0.2 m right
+          of the trunk point, arm 0.6 m) of amplitude ``arm_swing`` (default 30 deg) at the
+          stride frequency (the right arm back at the right heel strike); the phone's long
+          axis (y) along the arm, rolled 85 deg, turned ``device_yaw`` (default 30 deg) about
+          the arm: device yaw = course + 30 deg at theta = 0, up to +34 deg at the ends.
+pocket    in the right front trouser pocket, 0.2 m down the thigh and 0.07 m in front of
+          it: the thigh swings about the hip (0.1 m right of the trunk point) by
+          ``thigh_swing`` (default 18 deg) about a mean flexion of 7 deg, forward at the
+          right heel strike; the phone rolled 75 deg, pitched 10 deg and turned
+          ``device_yaw`` (default -60 deg): device yaw = course - 60 deg to -66 deg.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from insproc.attitude import dcm_to_euler, euler_to_dcm
 from insproc.sensors.motion import Channel, MotionProfile, _smootherstep
 
 __all__ = [
@@ -75,12 +110,16 @@ __all__ = [
     "StepTruth",
     "GAIT_KINDS",
     "MOUNTS",
+    "HANDHELD_MOUNTS",
+    "HandMount",
     "evaluate_channel",
     "DEFAULT_GAITS",
 ]
 
 GAIT_KINDS = ("walking", "running", "stairs", "standing")
-MOUNTS = ("body", "foot")
+MOUNTS = ("body", "foot", "texting", "swinging", "pocket")
+#: the mounts of a hand-held device (module docstring)
+HANDHELD_MOUNTS = ("texting", "swinging", "pocket")
 #: kind -> (step length [m], step frequency [Hz]) when a segment gives none
 DEFAULT_GAITS = {"walking": (0.7, 1.8), "running": (1.1, 2.8), "stairs": (0.3, 1.6)}
 #: default rise of one stair [m]
@@ -97,10 +136,49 @@ G0 = 9.80665
 
 
 @dataclass(frozen=True)
+class HandMount:
+    """Geometry of a hand-held device on its limb (module docstring; SI, W frame x ahead,
+    y right, z down).
+
+    pivot : (3,) shoulder or hip from the trunk point [m]; radius : (3,) device from the
+    pivot in the limb frame [m]; swing_mean, swing : mean and amplitude of the limb angle
+    theta [rad] (amplitude > 0: forward at the left heel strike); swing_k : 1 stride,
+    2 step frequency; hand : (3,) residual oscillation of the pivot, along (k = 2, sin),
+    across (k = 1, sin), down (k = 2, cos) [m]; yaw_sway : [rad] (k = 1, sin; only with a
+    zero radius); device : roll, pitch, yaw of the device in the limb frame [rad]
+    """
+
+    pivot: tuple
+    radius: tuple
+    swing_mean: float
+    swing: float
+    swing_k: float
+    hand: tuple
+    yaw_sway: float
+    device: tuple
+
+
+#: the hand-held mounts (module docstring)
+HAND_MOUNTS = {
+    "texting": HandMount(pivot=(0.35, 0.05, -0.25), radius=(0.0, 0.0, 0.0), swing_mean=0.0,
+                         swing=np.radians(1.5), swing_k=2.0, hand=(0.005, 0.008, 0.005),
+                         yaw_sway=np.radians(3.0), device=(0.0, np.radians(30.0), 0.0)),
+    "swinging": HandMount(pivot=(0.0, 0.2, -0.45), radius=(0.0, 0.0, 0.6), swing_mean=0.0,
+                          swing=np.radians(30.0), swing_k=1.0, hand=(0.0, 0.0, 0.0),
+                          yaw_sway=0.0, device=(np.radians(85.0), 0.0, np.radians(30.0))),
+    "pocket": HandMount(pivot=(0.0, 0.1, 0.0), radius=(0.07, 0.0, 0.2),
+                        swing_mean=np.radians(7.0), swing=-np.radians(18.0), swing_k=1.0,
+                        hand=(0.0, 0.0, 0.0), yaw_sway=0.0,
+                        device=(np.radians(75.0), np.radians(10.0), np.radians(-60.0))),
+}
+
+
+@dataclass(frozen=True)
 class GaitSpec:
     """The walker and the IMU mount (SI: m, Hz, rad; fractions as plain numbers).
 
-    mount : "body" (trunk, waist) or "foot" (right foot)
+    mount : "body" (trunk, waist), "foot" (right foot), or a hand-held device: "texting",
+        "swinging" (in the swinging right hand), "pocket" (right trouser pocket)
     step_length, step_frequency : nominal gait of segments that give none (walking)
     cadence_variation : 1-sigma relative per-step variation of the cadence [-]
     length_variation : 1-sigma relative per-step step-length variation beyond the cadence part
@@ -114,6 +192,10 @@ class GaitSpec:
     foot_lift : peak lift of the foot above the line between its rest heights [m]
     foot_pitch : peak pitch of the foot in a swing [rad]
     foot_offset : lateral offset of the foot to the right of the path [m]
+    arm_swing : amplitude of the swinging arm about the shoulder [rad]
+    thigh_swing : amplitude of the thigh about the hip (pocket) [rad]
+    device_yaw : yaw of the hand-held device in its hand or pocket [rad] (None: the mount's
+        default, module docstring)
     """
 
     mount: str = "body"
@@ -135,6 +217,9 @@ class GaitSpec:
     foot_lift: float = 0.1
     foot_pitch: float = np.radians(25.0)
     foot_offset: float = 0.1
+    arm_swing: float = np.radians(30.0)
+    thigh_swing: float = np.radians(18.0)
+    device_yaw: float | None = None
 
     def __post_init__(self) -> None:
         if self.mount not in MOUNTS:
@@ -151,6 +236,21 @@ class GaitSpec:
                 raise ValueError(f"gait {name} must be >= 0")
         if self.cadence_variation > 0.2 or self.length_variation > 0.2:
             raise ValueError("gait cadence_variation and length_variation must be <= 20 %")
+        if not 0.0 <= self.arm_swing <= np.radians(50.0):
+            raise ValueError("gait arm_swing must be within 0 .. 50 deg")
+        if not 0.0 <= self.thigh_swing <= np.radians(35.0):
+            raise ValueError("gait thigh_swing must be within 0 .. 35 deg")
+
+    def hand_mount(self) -> "HandMount | None":
+        """The limb and device geometry of a hand-held mount (None for body and foot)."""
+        if self.mount not in HANDHELD_MOUNTS:
+            return None
+        base = HAND_MOUNTS[self.mount]
+        amp = {"swinging": self.arm_swing, "pocket": -self.thigh_swing}.get(self.mount,
+                                                                            base.swing)
+        dev = base.device if self.device_yaw is None else \
+            (base.device[0], base.device[1], float(self.device_yaw))
+        return replace(base, swing=amp, device=dev)
 
     def stance(self, kind: str) -> float:
         """Share of a stride the IMU foot rests, for a gait kind."""
@@ -318,6 +418,12 @@ class GaitProfile:
         yw = _osc(sp.lateral * lv, sp.lateral * dlv, sp.lateral * d2lv, 1.0, p, f, df, np.sin)
         zc = _osc(A, dA, d2A, 2.0, p, f, df, np.cos)
         zu = tuple(-c for c in zc)
+        hm = sp.hand_mount()
+        if hm is not None:
+            dev = _hand_offset(hm, lv, dlv, d2lv, p, f, df)
+            xs = tuple(a + b for a, b in zip(xs, dev[0]))
+            yw = tuple(a + b for a, b in zip(yw, dev[1]))
+            zu = tuple(a - b for a, b in zip(zu, dev[2]))
         c, sn = np.cos(chi), np.sin(chi)
         # path velocity and acceleration (as simulate._kinematic_state)
         vN = s * c
@@ -334,6 +440,9 @@ class GaitProfile:
         v = np.stack([vN + a1 * c - b1 * sn, vE + a1 * sn + b1 * c, -(w + zu[1])], -1)
         dv = np.stack([aN + oa * c - ob * sn, aE + oa * sn + ob * c, -(dw + zu[2])], -1)
         h = h0 + iw + zu[0]
+        if hm is not None:
+            euler, euler_dot = _hand_attitude(hm, chi, dchi, lv, dlv, p, f)
+            return v, dv, h, euler, euler_dot
         roll = _osc(sp.roll_sway * lv, sp.roll_sway * dlv, sp.roll_sway * d2lv, 1.0, p, f, df,
                     np.sin)
         pitch = _osc(sp.pitch_sway * lv, sp.pitch_sway * dlv, sp.pitch_sway * d2lv, 2.0, p, f,
@@ -405,6 +514,53 @@ def _osc(a, da, d2a, k, p, f, df, fn):
         dy = da * c1 - a * w * f * s1
         d2y = d2a * c1 - 2.0 * da * w * f * s1 - a * w * df * s1 - a * (w * f) ** 2 * c1
     return y, dy, d2y
+
+
+def _hand_angle(hm: HandMount, lv, dlv, d2lv, p, f, df):
+    """Limb angle theta = lvl (theta_0 + Theta cos(k pi p)) and its two derivatives."""
+    m = hm.swing_mean
+    th = _osc(hm.swing * lv, hm.swing * dlv, hm.swing * d2lv, hm.swing_k, p, f, df, np.cos)
+    return th[0] + m * lv, th[1] + m * dlv, th[2] + m * d2lv
+
+
+def _hand_offset(hm: HandMount, lv, dlv, d2lv, p, f, df):
+    """Device offset from the trunk point in W (along, right, down): three (value, first,
+    second derivative) tuples."""
+    th, dth, d2th = _hand_angle(hm, lv, dlv, d2lv, p, f, df)
+    rx, ry, rz = hm.radius
+    c, s = np.cos(th), np.sin(th)
+    # R_y(theta) r = (c rx + s rz, ry, -s rx + c rz); its theta-derivatives
+    ox, oz = c * rx + s * rz, -s * rx + c * rz
+    dox, doz = -s * rx + c * rz, -c * rx - s * rz              # d/dtheta
+    out = [(hm.pivot[0] + ox, dth * dox, d2th * dox - dth * dth * ox),
+           (np.full_like(th, hm.pivot[1] + ry), np.zeros_like(th), np.zeros_like(th)),
+           (hm.pivot[2] + oz, dth * doz, d2th * doz - dth * dth * oz)]
+    hx, hy, hz = hm.hand
+    osc = (_osc(hx * lv, hx * dlv, hx * d2lv, 2.0, p, f, df, np.sin),
+           _osc(hy * lv, hy * dlv, hy * d2lv, 1.0, p, f, df, np.sin),
+           _osc(hz * lv, hz * dlv, hz * d2lv, 2.0, p, f, df, np.cos))
+    return [tuple(a + b for a, b in zip(o, h)) for o, h in zip(out, osc)]
+
+
+def _hand_attitude(hm: HandMount, chi, dchi, lv, dlv, p, f):
+    """Euler angles of C_b_n = R_z(chi + psi_s) R_y(theta) C_b_H and their rates (from
+    omega_nb_b through the inverse zyx Euler kinematics)."""
+    zero = np.zeros_like(chi)
+    th, dth, _ = _hand_angle(hm, lv, dlv, zero, p, f, zero)
+    ps, dps, _ = _osc(hm.yaw_sway * lv, hm.yaw_sway * dlv, zero, 1.0, p, f, zero, np.sin)
+    yaw = chi + ps
+    C_W = euler_to_dcm(np.stack([zero, th, yaw], -1))      # R_z(yaw) R_y(theta)
+    C_b_n = C_W @ euler_to_dcm(np.asarray(hm.device, dtype=float))
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    w_n = np.stack([-sy * dth, cy * dth, dchi + dps], -1)   # (chi + psi_s)' u_D + theta' R_z u_y
+    w_b = np.einsum("nji,nj->ni", C_b_n, w_n)
+    euler = dcm_to_euler(C_b_n)
+    r, q = euler[:, 0], euler[:, 1]
+    sr, cr = np.sin(r), np.cos(r)
+    a = w_b[:, 1] * sr + w_b[:, 2] * cr
+    euler_dot = np.stack([w_b[:, 0] + a * np.tan(q), w_b[:, 1] * cr - w_b[:, 2] * sr,
+                          a / np.cos(q)], -1)
+    return euler, euler_dot
 
 
 def _bump(u):

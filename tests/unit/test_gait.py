@@ -83,6 +83,62 @@ def test_error_free_imu_integrates_back_to_the_truth(mount, body, foot):
     assert pos4 < pos / 3.0
 
 
+@pytest.fixture(scope="module")
+def handheld():
+    return {m: walk(m) for m in ("texting", "swinging", "pocket")}
+
+
+@pytest.mark.parametrize("mount", ["texting", "swinging", "pocket"])
+def test_handheld_imu_integrates_back_to_the_truth(mount, handheld):
+    """The hand-held device's rates and accelerations are those of its truth trajectory."""
+    _, _, truth, imu = handheld[mount]
+    pos, att = ins_errors(truth, imu)
+    assert pos < ATOL_POS_BODY_M
+    assert att < ATOL_ATT_RAD
+
+
+#: device yaw minus the walking direction [deg] (mean, range while walking straight)
+HANDHELD_YAW = {"texting": (0.0, 3.5), "swinging": (32.0, 3.0), "pocket": (-63.0, 4.0)}
+
+
+@pytest.mark.parametrize("mount", ["texting", "swinging", "pocket"])
+def test_handheld_geometry(mount, handheld, body):
+    """The device hangs on its limb: the hand stays 0.6 m from the shoulder (swinging), the
+    pocket 0.21 m from the hip; the device yaw keeps its offset from the walking direction."""
+    prof, gait, truth, imu = handheld[mount]
+    _, _, trunk, _ = body                                  # the same walker (seed), the trunk
+    d = earth.llh_to_ned_offset(truth.L_b, truth.lambda_b, truth.h_b, trunk.L_b,
+                                trunk.lambda_b, trunk.h_b)
+    hm = gait.spec.hand_mount()
+    # at the start (standing) the device is at pivot + radius from the trunk point; the
+    # horizontal positions start together, the height is the device's own
+    o0 = np.asarray(hm.pivot) + np.asarray(hm.radius)
+    o0[2] = 0.0
+    chi0 = D(30)
+    R0 = np.array([[np.cos(chi0), -np.sin(chi0), 0], [np.sin(chi0), np.cos(chi0), 0], [0, 0, 1]])
+    rel = d + R0 @ o0                                       # device - trunk point, NED
+    if mount != "texting":
+        # pivot in NED: rotate the W-frame pivot with the course of the path
+        chi = prof.course0 + evaluate_channel(prof.turn_rate, truth.time, prof.t0)[3]
+        c, s = np.cos(chi), np.sin(chi)
+        px, py, pz = hm.pivot
+        pivot = np.stack([c * px - s * py, s * px + c * py, np.full_like(c, pz)], -1)
+        r = np.linalg.norm(rel - pivot, axis=1)
+        np.testing.assert_allclose(r, np.linalg.norm(hm.radius), atol=2e-3)
+    # yaw against the course of the path while walking straight
+    k = evaluate_channel(prof.speed, truth.time, prof.t0)[0]
+    r_t = evaluate_channel(prof.turn_rate, truth.time, prof.t0)[0]
+    chi = prof.course0 + evaluate_channel(prof.turn_rate, truth.time, prof.t0)[3]
+    walking = (k > 1.0) & (np.abs(r_t) < 1e-6)
+    dyaw = np.degrees(np.angle(np.exp(1j * (truth.euler()[walking, 2] - chi[walking]))))
+    mean, half = HANDHELD_YAW[mount]
+    assert abs(np.mean(dyaw) - mean) < 1.5
+    assert np.abs(dyaw - mean).max() < half + 1.0
+    if mount == "swinging":                                # a pendulum at the stride frequency
+        w = np.linalg.norm(imu.gyro, axis=1) * 200.0
+        assert np.degrees(w.max()) > 120.0
+
+
 def test_foot_stance_phases_are_at_rest(foot):
     """Inside the stance intervals the foot does not move: zero velocity, level, the IMU sees
     gravity and the Earth rate only; in between it swings."""
