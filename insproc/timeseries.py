@@ -193,6 +193,13 @@ class ImuData(_Series):
         Sensor temperature [deg C].
     source : str, optional
         Where the data came from, for messages.
+    euler_reported : (n, 3) float64, optional
+        The attitude the sensor itself reports (a ROS ``sensor_msgs/Imu`` orientation, its
+        driver's filter): roll, pitch, yaw [rad] of the body frame (FRD) w.r.t. NED; NaN
+        where a sample carries none.
+    sigma_euler_reported : (n, 3) float64, optional
+        1-sigma of ``euler_reported`` [rad] from the message's covariance; NaN where it
+        declares none.
     """
 
     time: np.ndarray
@@ -201,10 +208,13 @@ class ImuData(_Series):
     kind: str = "rate"
     temp: np.ndarray | None = None
     source: str | None = field(default=None, compare=False)
+    euler_reported: np.ndarray | None = None
+    sigma_euler_reported: np.ndarray | None = None
 
-    _optional = ("temp",)
-    _nan_ok = ("temp",)
-    _shapes = {"gyro": (3,), "accel": (3,), "temp": ()}
+    _optional = ("temp", "euler_reported", "sigma_euler_reported")
+    _nan_ok = ("temp", "euler_reported", "sigma_euler_reported")
+    _shapes = {"gyro": (3,), "accel": (3,), "temp": (), "euler_reported": (3,),
+               "sigma_euler_reported": (3,)}
 
     def __post_init__(self) -> None:
         if self.kind not in IMU_KINDS:
@@ -287,19 +297,34 @@ class MagData(_Series):
     time : (n,) float64
         Measurement time [s].
     m_b : (n, 3) float64
-        Magnetic flux density resolved in the body frame [T].
+        Magnetic flux density resolved in the body frame [T]; with ``direction_only`` unit
+        vectors along it [-].
     source : str, optional
         Where the data came from, for messages.
+    direction_only : bool
+        The samples give the field's direction only (a driver that publishes unit vectors):
+        usable for a magnetic heading and the dip, not for a test of the field magnitude or a
+        hard-iron calibration.
     """
 
     time: np.ndarray
     m_b: np.ndarray
     source: str | None = field(default=None, compare=False)
+    direction_only: bool = False
 
     _shapes = {"m_b": (3,)}
 
     def __post_init__(self) -> None:
         self._validate()
+
+    def with_intensity(self, intensity: float) -> "MagData":
+        """The samples' directions with the magnitude ``intensity`` [T] (a model's, for the
+        computations that weigh a direction-only field as flux density); still
+        ``direction_only``: the magnitude was not measured."""
+        norm = np.linalg.norm(self.m_b, axis=1, keepdims=True)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            m_b = np.where(norm > 0.0, self.m_b / norm, 0.0) * float(intensity)
+        return replace(self, m_b=m_b, direction_only=True)
 
 
 @dataclass(frozen=True, eq=False)

@@ -46,9 +46,15 @@ class Cdr:
         return (LE if self.o == "<" else BE) + bytes(self.b)
 
 
-def imu_msg(t, gyro, accel, frame="imu_link", gyro_var=0.0004, accel_var=0.0096, little=True):
+def imu_msg(t, gyro, accel, frame="imu_link", gyro_var=0.0004, accel_var=0.0096, little=True,
+            orientation=None, orientation_cov=None):
+    """A sensor_msgs/msg/Imu; ``orientation`` (x, y, z, w) with ``orientation_cov`` (9
+    values; default all zero: unknown), or none (covariance -1 first)."""
     c = Cdr(little).header(t, frame)
-    c.put("4d", 0.0, 0.0, 0.0, 1.0).put("9d", -1.0, *[0.0] * 8)
+    if orientation is None:
+        c.put("4d", 0.0, 0.0, 0.0, 1.0).put("9d", -1.0, *[0.0] * 8)
+    else:
+        c.put("4d", *orientation).put("9d", *(orientation_cov or [0.0] * 9))
     c.put("3d", *gyro).put("9d", gyro_var, 0, 0, 0, gyro_var, 0, 0, 0, gyro_var)
     c.put("3d", *accel).put("9d", accel_var, 0, 0, 0, accel_var, 0, 0, 0, accel_var)
     return c.bytes()
@@ -72,6 +78,11 @@ def twist_msg(t, v_enu, var=(0.01, 0.01, 0.04), frame="gps"):
 
 def mag_msg(t, m_tesla, frame="imu_link"):
     return Cdr().header(t, frame).put("3d", *m_tesla).put("9d", *[0.0] * 9).bytes()
+
+
+def vector3_msg(t, v, frame="imu_link"):
+    """A geometry_msgs/msg/Vector3Stamped (the imu_tools magnetometer, in any unit)."""
+    return Cdr().header(t, frame).put("3d", *v).bytes()
 
 
 def odom_msg(t, v_flu, w_flu=(0.0, 0.0, 0.0), var=0.001, frame="odom", child="base_link"):

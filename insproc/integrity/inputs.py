@@ -1192,7 +1192,12 @@ def check_inputs(
         intensity = None
         note = "field magnitude not checked: no position (give init.position or a GNSS log)"
         where = position
-        if where is None and gnss is not None:
+        if getattr(mag, "direction_only", False):        # unit vectors: no magnitude to test
+            where, gnss_where = None, None
+            note = "field magnitude not checked: the samples are unit vectors (direction only)"
+        else:
+            gnss_where = gnss
+        if where is None and gnss_where is not None:
             llh = np.column_stack([np.asarray(gnss.L_a, float), np.asarray(gnss.lambda_a, float),
                                    np.asarray(gnss.h_a, float)])
             llh = llh[np.all(np.isfinite(llh), axis=1) & (np.abs(llh[:, 0]) <= math.pi / 2)]

@@ -4,7 +4,8 @@ A ROS 2 message on the wire is XCDR1: a 4-byte encapsulation header (``00 01`` l
 ``00 00`` big endian), then the fields in order, each primitive aligned to its own size
 relative to the end of that header; a string is a uint32 length (with the terminating NUL)
 and its bytes.  The messages insproc reads (``sensor_msgs/msg/Imu``, ``NavSatFix``,
-``MagneticField``, ``geometry_msgs/msg/TwistWithCovarianceStamped``, ``nav_msgs/msg/Odometry``)
+``MagneticField``, ``geometry_msgs/msg/Vector3Stamped``,
+``geometry_msgs/msg/TwistWithCovarianceStamped``, ``nav_msgs/msg/Odometry``)
 are a ``std_msgs/Header`` (stamp sec int32, nanosec uint32, frame_id string), perhaps another
 string, and then fixed-size fields.  So the messages of one channel are decoded all at once:
 the position of every field is computed per message with integer array arithmetic, and the
@@ -34,6 +35,9 @@ LAYOUTS: dict[str, tuple[tuple, ...]] = {
     ),
     "sensor_msgs/msg/MagneticField": (
         ("f64", "magnetic_field", 3), ("f64", "magnetic_field_covariance", 9),
+    ),
+    "geometry_msgs/msg/Vector3Stamped": (
+        ("f64", "vector", 3),
     ),
     "geometry_msgs/msg/TwistWithCovarianceStamped": (
         ("f64", "twist", 6), ("f64", "twist_covariance", 36),

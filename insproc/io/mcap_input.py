@@ -8,7 +8,9 @@ imu        ``sensor_msgs/msg/Imu`` (ROS 2, cdr); ``insproc.ImuSample`` (json, in
 gnss       ``sensor_msgs/msg/NavSatFix`` (cdr), ``foxglove.LocationFix`` (json),
            ``insproc.GnssSolution`` (json); velocities from
            ``geometry_msgs/msg/TwistWithCovarianceStamped`` (cdr, ENU) on ``gnss.velocity_topic``
-mag        ``sensor_msgs/msg/MagneticField`` (cdr), ``insproc.MagSample`` (json)
+mag        ``sensor_msgs/msg/MagneticField`` (cdr), ``insproc.MagSample`` (json),
+           ``geometry_msgs/msg/Vector3Stamped`` (cdr; the imu_tools convention, by type only
+           on a topic whose name holds ``mag``): units from the magnitude (see below)
 odometry   ``nav_msgs/msg/Odometry`` (cdr): the twist, in the child frame
 mounting   ``tf2_msgs/msg/TFMessage`` (cdr) on ``/tf_static`` and ``/tf``,
            ``foxglove.FrameTransform(s)`` (json): see :mod:`insproc.io.tf`
@@ -36,6 +38,16 @@ Conventions converted (REP-103, REP-105, REP-145 -> the data contract):
 - positions are WGS84 latitude, longitude, ellipsoidal altitude; position covariances are
   ENU, so ``sigma_n = sqrt(C[4])``, ``sigma_e = sqrt(C[0])``, ``sigma_d = sqrt(C[8])``;
   velocities ENU -> NED; odometry twists FLU -> FRD; magnetic fields are tesla;
+- a ``sensor_msgs/Imu`` orientation (the driver's own filter; absent when
+  ``orientation_covariance[0]`` is -1 or the quaternion is zero) is the sensor frame's in
+  ENU: converted to the body frame's roll, pitch, yaw in NED (``C_b_n = C_enu_ned C_s_enu
+  C_s_b^T``) as :attr:`ImuData.euler_reported`, its covariance (about the sensor axes,
+  rotated to the body axes) as ``sigma_euler_reported``;
+- a ``Vector3Stamped`` magnetometer carries no unit: it is taken from the median field
+  magnitude (the Earth's field is 25-65 uT): tesla, microtesla, nanotesla, gauss (older
+  drivers), or unit vectors (magnitude 1 within :data:`UNIT_VECTOR_TOLERANCE`), which are
+  kept as directions (:attr:`MagData.direction_only`: a magnetic heading, no field test);
+  ``info["mag"]["units"]`` says which, and why;
 - a covariance whose first element is -1 is absent, an all-zero one unknown: sigma NaN, so
   that the config's default applies;
 - NavSatFix status -1 (no fix) -> dropped; 0 -> fix 1 (single), 1 (SBAS) -> 2 (DGNSS),
@@ -71,7 +83,7 @@ from insproc.timeseries import GnssData, ImuData, MagData, OdometryData
 
 __all__ = ["McapOptions", "McapLog", "MessageStreams", "read_mcap", "read_log", "read_inputs",
            "mcap_readers", "mcap_options", "is_mcap", "is_mcap_file", "INPUT_TYPES",
-           "FLU_TO_FRD"]
+           "FLU_TO_FRD", "reported_attitude", "vector_field_units"]
 
 #: GNSS velocity messages match a fix within this time [s]
 VELOCITY_MATCH_S = 0.005
@@ -80,15 +92,27 @@ VELOCITY_MATCH_S = 0.005
 MOUNTING_MISMATCH_RAD = np.radians(0.1)
 #: lever arms that differ by more than this are reported [m]
 LEVER_ARM_MISMATCH_M = 0.01
+#: a Vector3Stamped field whose magnitudes lie within this of 1 is unit vectors [-]
+UNIT_VECTOR_TOLERANCE = 0.02
+#: units of a Vector3Stamped magnetometer: (name, factor to tesla); the Earth's field
+#: (25-65 uT) with room for a disturbed or uncalibrated sensor: 10-200 uT in that unit
+VECTOR_FIELD_UNITS = (("T", 1.0), ("uT", 1e-6), ("nT", 1e-9), ("gauss", 1e-4))
+#: the field magnitudes [T] a magnetometer in a unit of VECTOR_FIELD_UNITS may show
+VECTOR_FIELD_RANGE_T = (10e-6, 200e-6)
+#: ENU -> NED (REP-103 world axes to the navigation frame)
+C_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 
 #: input -> message types (schema names) it is read from
 INPUT_TYPES: dict[str, tuple[str, ...]] = {
     "imu": ("sensor_msgs/msg/Imu", "insproc.ImuSample"),
     "gnss": ("sensor_msgs/msg/NavSatFix", "foxglove.LocationFix", "insproc.GnssSolution"),
     "gnss_velocity": ("geometry_msgs/msg/TwistWithCovarianceStamped",),
-    "mag": ("sensor_msgs/msg/MagneticField", "insproc.MagSample"),
+    "mag": ("sensor_msgs/msg/MagneticField", "insproc.MagSample",
+            "geometry_msgs/msg/Vector3Stamped"),
     "odometry": ("nav_msgs/msg/Odometry",),
 }
+#: the message type of a magnetometer without units (imu_tools: /imu/mag)
+VECTOR_TYPE = "geometry_msgs/msg/Vector3Stamped"
 _JSON_TYPES = {"foxglove.LocationFix", "insproc.ImuSample", "insproc.GnssSolution",
                "insproc.MagSample", "foxglove.FrameTransform", "foxglove.FrameTransforms"}
 
@@ -169,7 +193,10 @@ def _sigma_from_cov(cov: np.ndarray, diag: tuple[int, int, int]) -> np.ndarray:
 def _median_sigma(sig: np.ndarray) -> list | None:
     if sig.size == 0 or np.all(np.isnan(sig)):
         return None
-    with np.errstate(all="ignore"):
+    import warnings
+
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)      # a column all NaN: NaN
         return [float(x) for x in np.nanmedian(sig, axis=0)]
 
 
@@ -289,6 +316,12 @@ def _decode_input(name: str, msg_type: str, buf: bytes, start, length, log_time,
             cols = {"time": t, "gyro": d["angular_velocity"], "accel": d["linear_acceleration"],
                     "sigma_gyro": _sigma_from_cov(d["angular_velocity_covariance"], (0, 4, 8)),
                     "sigma_accel": _sigma_from_cov(d["linear_acceleration_covariance"], (0, 4, 8))}
+            q, q_cov = d["orientation"].copy(), d["orientation_covariance"].copy()
+            absent = (q_cov[:, 0] == -1.0) | np.all(q == 0.0, axis=1) | \
+                ~np.all(np.isfinite(q), axis=1)
+            q[absent] = np.nan
+            q_cov[absent] = -1.0
+            cols.update(orientation=q, orientation_covariance=q_cov)
         elif msg_type == "sensor_msgs/msg/NavSatFix":
             cov = d["position_covariance"].copy()
             cov[d["position_covariance_type"] == 0] = 0.0
@@ -301,6 +334,8 @@ def _decode_input(name: str, msg_type: str, buf: bytes, start, length, log_time,
                                      [0.0, 1.0, 2.0, 4.0], np.nan)}
         elif msg_type == "sensor_msgs/msg/MagneticField":
             cols = {"time": t, "m": d["magnetic_field"]}
+        elif msg_type == "geometry_msgs/msg/Vector3Stamped":
+            cols = {"time": t, "m": d["vector"]}
         elif msg_type == "geometry_msgs/msg/TwistWithCovarianceStamped":
             v = d["twist"][:, :3]
             sig = _sigma_from_cov(d["twist_covariance"], (7, 0, 14))
@@ -392,6 +427,10 @@ def _pick_topics(path: str, schemas: dict, channels: dict, opts: McapOptions) ->
         if name == "gnss_velocity":
             continue      # only from a named topic (a twist may be anything)
         cands = [c for t in types for c in by_type.get(t, [])]
+        if name == "mag":      # a Vector3Stamped may be anything: by type only on a mag topic
+            vector = [c for c in cands if schemas[c.schema_id].name == VECTOR_TYPE]
+            cands = [c for c in cands if c not in vector] or \
+                [c for c in vector if "mag" in c.topic.lower()]
         own = [c for c in cands if schemas[c.schema_id].name.startswith("insproc.")]
         if len(own) == 1:         # insproc's own table, beside its LocationFix views
             cands = own
@@ -634,8 +673,17 @@ class MessageStreams:
                     g_b, a_b = g, a                  # insproc's own: already FRD body
                 else:
                     g_b, a_b = g @ C_imu.T, a @ C_imu.T
+                euler = sigma_euler = None
+                if "orientation" in cols and np.isfinite(cols["orientation"][:, 0]).any():
+                    euler, sigma_euler = reported_attitude(
+                        cols["orientation"], cols["orientation_covariance"],
+                        FLU_TO_FRD if C_imu is None else C_imu)
+                    info[name]["orientation"] = {
+                        "messages": int(np.isfinite(euler[:, 0]).sum()),
+                        "sigma_deg": _median_sigma(np.degrees(sigma_euler))}
                 log.imu = ImuData(time=cols["time"], gyro=g_b, accel=a_b, kind=kind,
-                                  temp=cols.get("temp"), source=where)
+                                  temp=cols.get("temp"), source=where, euler_reported=euler,
+                                  sigma_euler_reported=sigma_euler)
             elif name == "gnss":
                 vec = lambda p: (np.column_stack([cols[p + c] for c in "ned"])  # noqa: E731
                                  if p + "n" in cols else None)
@@ -650,11 +698,18 @@ class MessageStreams:
             elif name == "gnss_velocity":
                 velocity = cols
             elif name == "mag":
+                direction_only = False
                 if "m" in cols:
                     m_b = cols["m"] @ C_mag.T
+                    if st.type == VECTOR_TYPE:
+                        factor, info[name]["units"] = vector_field_units(m_b, f"{src} {st.topic}")
+                        direction_only = factor is None
+                        if factor is not None:
+                            m_b = m_b * factor
                 else:
                     m_b = np.column_stack([cols[f"mag_{a}"] for a in "xyz"]) * 1e-6   # uT -> T
-                log.mag = MagData(time=cols["time"], m_b=m_b, source=where)
+                log.mag = MagData(time=cols["time"], m_b=m_b, source=where,
+                                  direction_only=direction_only)
             elif name == "odometry":
                 log.odometry = OdometryData(time=cols["time"], v_b=cols["v"],
                                             sigma_v_b=cols["sigma_v"], omega_b=cols["omega"],
@@ -672,6 +727,81 @@ class MessageStreams:
             info["tf"] = self.tf.info()
         log.info = info
         return log
+
+
+def vector_field_units(m: np.ndarray, where: str) -> tuple[float | None, str]:
+    """The unit of a magnetometer's vectors that carry none (``Vector3Stamped``), from their
+    median magnitude: the factor to tesla (None: unit vectors, a direction only) and a note.
+
+    The Earth's field is 25-65 uT; a unit of :data:`VECTOR_FIELD_UNITS` fits when the median
+    magnitude lies within :data:`VECTOR_FIELD_RANGE_T` in it (the ranges do not overlap).
+    Unit vectors: the median within :data:`UNIT_VECTOR_TOLERANCE` of 1 and nine in ten
+    magnitudes too (a gauss field of 1 would be 100 uT, but it varies with the attitude and
+    the disturbances).
+
+    Raises
+    ------
+    DataError
+        No unit fits.
+    """
+    norm = np.linalg.norm(np.asarray(m, dtype=float), axis=1)
+    med = float(np.median(norm))
+    lo, hi = np.percentile(norm, [5.0, 95.0])
+    if abs(med - 1.0) <= UNIT_VECTOR_TOLERANCE and max(abs(lo - 1.0), abs(hi - 1.0)) \
+            <= UNIT_VECTOR_TOLERANCE:
+        return None, (f"unit vectors (median magnitude {med:.4f}): the field's direction only, "
+                      "no magnitude test")
+    for unit, factor in VECTOR_FIELD_UNITS:
+        if VECTOR_FIELD_RANGE_T[0] <= med * factor <= VECTOR_FIELD_RANGE_T[1]:
+            return factor, (f"{unit} (median magnitude {med:.6g} {unit} = {med * factor * 1e6:.4g} "
+                            "uT, the Earth's field is 25-65 uT)")
+    raise DataError(f"{VECTOR_TYPE} magnetometer: the median field magnitude {med:.6g} fits no "
+                    "unit (the Earth's field is 25-65 uT = 0.25-0.65 gauss; unit vectors: 1)",
+                    where, hint="set mag.topic to the magnetometer's topic, or mag.topic: none")
+
+
+def reported_attitude(q_xyzw: np.ndarray, cov: np.ndarray, C_s_b: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """A ROS IMU orientation -> roll, pitch, yaw of the body frame (FRD) in NED and their sigmas.
+
+    Parameters
+    ----------
+    q_xyzw : (n, 4)
+        The sensor frame's orientation in the ENU world frame (REP-103, REP-145; Hamilton,
+        scalar last), NaN where absent.
+    cov : (n, 9)
+        ``orientation_covariance`` (row major, about the sensor's x, y, z axes [rad^2]); -1
+        first where absent, all zero where unknown.
+    C_s_b : (3, 3)
+        Sensor-to-body matrix (the one applied to the rates).
+
+    Returns
+    -------
+    euler : (n, 3) [rad]
+        From ``C_b_n = C_enu_ned C_s_enu C_s_b^T`` (Groves eq. 2.35 for the quaternion, eq. 33
+        for the angles); NaN where absent.
+    sigma : (n, 3) [rad]
+        Square roots of the diagonal of ``C_s_b Sigma C_s_b^T``; NaN where not declared.
+    """
+    from insproc.attitude import dcm_to_euler, quat_to_dcm
+
+    q = np.asarray(q_xyzw, dtype=float)
+    n = q.shape[0]
+    ok = np.isfinite(q).all(axis=1) & (np.linalg.norm(np.nan_to_num(q), axis=1) > 0.0)
+    euler = np.full((n, 3), np.nan)
+    if ok.any():
+        C_s_enu = quat_to_dcm(q[ok][:, [3, 0, 1, 2]])
+        C_b_n = C_ENU_NED @ C_s_enu @ np.asarray(C_s_b, dtype=float).T
+        euler[ok] = dcm_to_euler(C_b_n)
+    cov = np.asarray(cov, dtype=float)
+    sigma = np.full((n, 3), np.nan)
+    declared = ok & (cov[:, 0] != -1.0) & ~np.all(cov == 0.0, axis=1) & np.isfinite(cov).all(axis=1)
+    if declared.any():
+        S_b = C_s_b @ cov[declared].reshape(-1, 3, 3) @ np.asarray(C_s_b, dtype=float).T
+        var = np.diagonal(S_b, axis1=1, axis2=2)
+        with np.errstate(invalid="ignore"):
+            sigma[declared] = np.sqrt(np.where(var >= 0.0, var, np.nan))
+    return euler, sigma
 
 
 def read_mcap(path: str | os.PathLike[str], options: McapOptions | None = None) -> McapLog:
