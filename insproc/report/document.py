@@ -252,9 +252,13 @@ class Report:
             lines.append(f"horizontal error: RMS {_num(h['rms_m'])} m, CEP50 {_num(h['cep50_m'])} m, "
                          f"CEP95 {_num(h['cep95_m'])} m, max {_num(h['max_m'])} m "
                          f"({inf['compared_epochs']} epochs, {_pct(inf['overlap_fraction'])} overlap)")
-            lines.append(f"vertical RMS {_num(v['rms_m'])} m; roll/pitch/yaw RMS "
-                         f"{_num(a['roll']['rms_deg'])}/{_num(a['pitch']['rms_deg'])}/"
-                         f"{_num(a['yaw']['rms_deg'])} deg")
+            if a is None:
+                lines.append(f"vertical RMS {_num(v['rms_m'])} m; velocity and attitude errors "
+                             "omitted (the reference has positions only)")
+            else:
+                lines.append(f"vertical RMS {_num(v['rms_m'])} m; roll/pitch/yaw RMS "
+                             f"{_num(a['roll']['rms_deg'])}/{_num(a['pitch']['rms_deg'])}/"
+                             f"{_num(a['yaw']['rms_deg'])} deg")
             worst = max((o for o in st["outages"] if o["epochs"]),
                         key=lambda o: o["horizontal"]["max_m"], default=None)
             if worst is not None:
@@ -359,30 +363,54 @@ def _comparison_blocks(comp: dict) -> list[tuple]:
     info, st = comp["info"], comp["stats"]
     b: list[tuple] = [("h2", "Errors against the reference")]
     lever = info["lever_arm_b_m"]
+    positions_only = info.get("reference_kind") == "positions"
+    through = "the solution's" if info.get("lever_arm_attitude") == "solution" else "the reference"
     point = ("the IMU" if info["reference_point"] == "imu"
-             else f"the GNSS antenna, moved to the IMU through the lever arm {lever} m (body FRD)")
-    b.append(("p", f"{info['compared_epochs']} of {info['trajectory_epochs']} trajectory epochs "
-                   f"compared ({_pct(info['overlap_fraction'])}, "
-                   f"{_span(*info['compared_span_s'])} s); the reference "
-                   f"({info['reference_epochs']} epochs at {_num(info['reference_rate_hz'])} Hz) is "
-                   f"given at {point} and interpolated at the trajectory epochs."))
+             else f"the GNSS antenna, moved to the IMU through the lever arm {lever} m (body FRD) "
+                  f"and {through} attitude")
+    if positions_only:
+        gaps = info.get("reference_gaps_s") or []
+        b.append(("p", f"The reference has positions only ({info['reference_epochs']} epochs at "
+                       f"{_num(info['reference_rate_hz'])} Hz, {len(gaps)} "
+                       f"gap{'s' if len(gaps) != 1 else ''}), given at {point}: the solution is "
+                       f"interpolated at {info['compared_epochs']} reference epochs "
+                       f"({_span(*info['compared_span_s'])} s; the reference covers "
+                       f"{_pct(info['overlap_fraction'])} of the trajectory's epochs), never "
+                       "across a reference gap. Velocity and attitude errors are omitted: the "
+                       "reference has neither."))
+        if gaps:
+            b.append(("p", "Reference gaps [s]: " + ", ".join(
+                f"{_span(a, e)} ({_num(e - a, 1)} s)" for a, e in gaps[:20])
+                + (", ..." if len(gaps) > 20 else "") + "."))
+    else:
+        b.append(("p", f"{info['compared_epochs']} of {info['trajectory_epochs']} trajectory epochs "
+                       f"compared ({_pct(info['overlap_fraction'])}, "
+                       f"{_span(*info['compared_span_s'])} s); the reference "
+                       f"({info['reference_epochs']} epochs at {_num(info['reference_rate_hz'])} Hz) is "
+                       f"given at {point} and interpolated at the trajectory epochs."))
     h = st["position"]["horizontal"]
     b.append(("table", ["horizontal position", "RMS [m]", "mean [m]", "CEP50 [m]", "CEP95 [m]", "max [m]"],
               [["horizontal", _num(h["rms_m"]), _num(h["mean_m"]), _num(h["cep50_m"]),
                 _num(h["cep95_m"]), _num(h["max_m"])]]))
+    d3 = st["position"]["3d"]
+    b.append(("p", f"3D position error: RMS {_num(d3['rms_m'])} m, 50 % {_num(d3['cep50_m'])} m, "
+                   f"95 % {_num(d3['cep95_m'])} m, max {_num(d3['max_m'])} m."))
     rows = []
     for group, unit, axes in (("position", "m", ("north", "east", "down", "vertical")),
                               ("velocity", "m_s", ("north", "east", "down")),
                               ("attitude", "deg", ("roll", "pitch", "yaw"))):
         shown = unit.replace("_", "/")
+        if st[group] is None:
+            continue
         for ax in axes:
             d = st[group][ax]
             label = "vertical (height)" if ax == "vertical" else ax
             rows.append([f"{group} {label} [{shown}]", _num(d[f"mean_{unit}"]), _num(d[f"std_{unit}"]),
                          _num(d[f"rms_{unit}"]), _num(d[f"max_abs_{unit}"])])
-    vh = st["velocity"]["horizontal"]
-    rows.append(["velocity horizontal [m/s]", _num(vh["mean_m_s"]), "–", _num(vh["rms_m_s"]),
-                 _num(vh["max_m_s"])])
+    if st["velocity"] is not None:
+        vh = st["velocity"]["horizontal"]
+        rows.append(["velocity horizontal [m/s]", _num(vh["mean_m_s"]), "–", _num(vh["rms_m_s"]),
+                     _num(vh["max_m_s"])])
     b.append(("table", ["error", "mean", "std", "RMS", "max |.|"], rows))
 
     if st["outages"]:
@@ -610,8 +638,9 @@ def _figure_specs(traj, reference, comparison, outages, states, innovations, gns
                    (11, 4.5), lambda f: F.horizontal_error_figure(f, comparison, t0)),
                   ("position_error", "Position error", "North, east and down position error with "
                    "the solution's ±3σ envelope; GNSS outages shaded.",
-                   (11, 8.5), lambda f: F.error_figure(f, comparison, "position", t0)),
-                  ("velocity_error", "Velocity error", "North, east and down velocity error with "
+                   (11, 8.5), lambda f: F.error_figure(f, comparison, "position", t0))]
+    if comparison is not None and comparison.dv_n is not None:
+        specs += [("velocity_error", "Velocity error", "North, east and down velocity error with "
                    "the solution's ±3σ envelope; GNSS outages shaded.",
                    (11, 8.5), lambda f: F.error_figure(f, comparison, "velocity", t0)),
                   ("attitude_error", "Attitude error", "Roll, pitch and yaw error (yaw wrapped to "

@@ -128,6 +128,24 @@ def _break_wraps(y: np.ndarray, period: float = 360.0) -> np.ndarray:
     return y
 
 
+def _with_gap_breaks(t: np.ndarray, *arrays: np.ndarray | None):
+    """``t`` and the arrays with a NaN row inserted in every interval wider than
+    :data:`insproc.report.metrics.GAP_FACTOR` median intervals, so that a plotted line does not
+    bridge a gap of the compared epochs (a reference gap)."""
+    from insproc.report.metrics import GAP_FACTOR
+
+    if t.size < 3:
+        return (t, *arrays)
+    dt = np.diff(t)
+    gaps = np.flatnonzero(dt > GAP_FACTOR * float(np.median(dt)))
+    if gaps.size == 0:
+        return (t, *arrays)
+    out_t = np.insert(t, gaps + 1, 0.5 * (t[gaps] + t[gaps + 1]))
+    out = [None if a is None else np.insert(np.asarray(a, dtype=float), gaps + 1, np.nan, axis=0)
+           for a in arrays]
+    return (out_t, *out)
+
+
 def _plot_decimated(ax, t: np.ndarray, y: np.ndarray, **kwargs):
     i = decimate_index(y)
     if i.size < y.shape[0]:
@@ -154,9 +172,16 @@ def track_map_figure(fig, trajectory, gnss=None, outages: Sequence[tuple[float, 
     t = trajectory.time[s]
     if reference is not None and len(reference):
         r = _stride(len(reference))
-        rn = earth.llh_to_ned_offset(reference.L_b[r], reference.lambda_b[r], reference.h_b[r],
-                                     L0, lam0, h0)
-        ax.plot(rn[:, 1], rn[:, 0], color="#555555", lw=1.0, ls="--", label="reference", zorder=3)
+        if hasattr(reference, "L_b"):
+            rn = earth.llh_to_ned_offset(reference.L_b[r], reference.lambda_b[r],
+                                         reference.h_b[r], L0, lam0, h0)
+            ax.plot(rn[:, 1], rn[:, 0], color="#555555", lw=1.0, ls="--", label="reference",
+                    zorder=3)
+        else:                           # positions-only reference: its fixes, gaps unbridged
+            rn = earth.llh_to_ned_offset(reference.L_a[r], reference.lambda_a[r],
+                                         reference.h_a[r], L0, lam0, h0)
+            ax.plot(rn[:, 1], rn[:, 0], ls="none", marker=".", ms=2.0, color="#555555",
+                    label="reference", zorder=3)
     ax.plot(ned[:, 1], ned[:, 0], color=COLORS[0], lw=1.0, label="solution", zorder=3)
     for k, (a, b) in enumerate(outages):
         w = (t >= a) & (t <= b)
@@ -251,12 +276,15 @@ def error_figure(fig, comparison, quantity: str = "position", t0: float | None =
     sig = getattr(comparison, sigma_key)
     sig = None if sig is None else sig * scale
     t0 = float(comparison.time[0]) if t0 is None else float(t0)
-    t = comparison.time - t0
+    t, err, sig = _with_gap_breaks(comparison.time - t0, err, sig)
+    breaks = np.flatnonzero(np.isnan(err[:, 0]))
     ax0 = None
     for i, name in enumerate(names):
         ax = fig.add_subplot(3, 1, i + 1, sharex=ax0)
         ax0 = ax0 or ax
         idx = decimate_index(err[:, i])
+        if 0 < breaks.size <= MAX_POINTS // 10:
+            idx = np.union1d(idx, breaks)
         if sig is not None:
             # the envelope keeps its own extremes too
             j = np.union1d(idx, decimate_index(sig[:, i]))
@@ -280,8 +308,7 @@ def horizontal_error_figure(fig, comparison, t0: float | None = None):
     comparison and the outage windows shaded."""
     ax = fig.add_subplot(1, 1, 1)
     t0 = float(comparison.time[0]) if t0 is None else float(t0)
-    t = comparison.time - t0
-    hor = comparison.horizontal_m
+    t, hor = _with_gap_breaks(comparison.time - t0, comparison.horizontal_m)
     _plot_decimated(ax, t, hor, color=COLORS[0], lw=1.0, label="horizontal error")
     stats = comparison.stats.get("position", {}).get("horizontal", {})
     for key, label, c, ls in (("cep50_m", "CEP50", COLORS[2], "--"), ("cep95_m", "CEP95", COLORS[3], ":")):

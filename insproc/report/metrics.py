@@ -22,6 +22,15 @@ solution) in four steps:
    1-sigma columns, the fraction of epochs inside 1, 2 and 3 sigma per axis and the position
    NEES with its chi-square band.
 
+A *positions-only* reference (a :class:`~insproc.timeseries.GnssData`: RTK fixes, an RTKLIB
+``.pos`` or NMEA file, any time/lat/lon/height table; see :mod:`insproc.io.reference`) is
+compared the other way round, by :func:`compare_positions`: the solution is interpolated at
+the reference epochs (it has the velocity and attitude the Hermite interpolation needs), so a
+gap of the reference is never bridged; reference epochs in a gap of the solution are left out;
+a lever arm moves the reference to the IMU through the *solution's* attitude (the reference
+has none); velocity and attitude errors are omitted (``None`` with the reason in
+``stats["omitted"]``), never zero-filled.
+
 Errors are trajectory minus reference throughout.  Arrays are SI; the statistics dictionaries
 are JSON-ready, in metres, metres per second and degrees, with the unit in every key.
 """
@@ -47,7 +56,11 @@ __all__ = [
     "NEES_CONFIDENCE",
     "Comparison",
     "compare",
+    "compare_positions",
+    "reference_gaps",
+    "OMITTED_POSITIONS_ONLY",
     "reference_at_imu",
+    "positions_at_imu",
     "interpolate_trajectory",
     "overlap_index",
     "ned_position_error",
@@ -145,16 +158,42 @@ def reference_at_imu(reference: Trajectory, l_ba_b: Sequence[float]) -> Trajecto
     """
     l = np.asarray(l_ba_b, dtype=float).reshape(3)
     C = reference.C_b_n
-    d_n = C @ l
-    R_N, R_E = earth.radii_of_curvature(reference.L_b)
-    h = reference.h_b
-    L_b = reference.L_b - d_n[:, 0] / (R_N + h)
-    lambda_b = reference.lambda_b - d_n[:, 1] / ((R_E + h) * np.cos(reference.L_b))
-    h_b = h + d_n[:, 2]
+    L_b, lambda_b, h_b = positions_at_imu(reference.L_b, reference.lambda_b, reference.h_b, C, l)
     omega_nb_b = body_rate_from_attitude(reference.time, C)
     v_eb_n = reference.v_eb_n - np.einsum("nij,nj->ni", C, np.cross(omega_nb_b, l))
-    return Trajectory(time=reference.time, L_b=L_b, lambda_b=wrap_angle(lambda_b), h_b=h_b,
+    return Trajectory(time=reference.time, L_b=L_b, lambda_b=lambda_b, h_b=h_b,
                       v_eb_n=v_eb_n, C_b_n=C, source=reference.source)
+
+
+def positions_at_imu(L_a: np.ndarray, lambda_a: np.ndarray, h_a: np.ndarray, C_b_n: np.ndarray,
+                     l_ba_b: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Antenna positions moved to the IMU through an attitude: r_b = r_a - C_b_n l_ba_b.
+
+    The inverse of the lever-arm relation r_a = r_b + C_b_n l_ba_b (Groves' tutorial
+    eqs. 84-90, book eqs. 14.110-14.115, as in the GNSS position measurement), applied in curvilinear form with the radii of curvature at the
+    antenna (Groves eq. 39).
+
+    Parameters
+    ----------
+    L_a, lambda_a, h_a : (n,) float64
+        Antenna latitude, longitude [rad] and ellipsoidal height [m].
+    C_b_n : (n, 3, 3) float64
+        Body-to-NED attitude at the same epochs (the reference's, or the solution's when the
+        reference has none).
+    l_ba_b : (3,) array_like
+        Lever arm from the IMU to the antenna, body FRD [m].
+
+    Returns
+    -------
+    L_b, lambda_b, h_b : (n,) ndarray
+        The IMU's latitude, longitude (wrapped to [-pi, pi)) [rad] and height [m].
+    """
+    l = np.asarray(l_ba_b, dtype=float).reshape(3)
+    d_n = C_b_n @ l
+    R_N, R_E = earth.radii_of_curvature(L_a)
+    L_b = L_a - d_n[:, 0] / (R_N + h_a)
+    lambda_b = lambda_a - d_n[:, 1] / ((R_E + h_a) * np.cos(L_a))
+    return L_b, wrap_angle(lambda_b), h_a + d_n[:, 2]
 
 
 def overlap_index(time: np.ndarray, reference_time: np.ndarray,
@@ -357,10 +396,11 @@ def position_nees(dr_n: np.ndarray, sigma_r_n: np.ndarray,
     return out
 
 
-def window_stats(time: np.ndarray, dr_n: np.ndarray, dv_n: np.ndarray, d_euler: np.ndarray,
-                 start: float, end: float) -> dict:
+def window_stats(time: np.ndarray, dr_n: np.ndarray, dv_n: np.ndarray | None,
+                 d_euler: np.ndarray | None, start: float, end: float) -> dict:
     """Errors inside one window ``start <= t <= end`` (an outage): horizontal RMS, CEP50/95,
-    maximum and the value at the window's last epoch, vertical, velocity and yaw maxima."""
+    maximum and the value at the window's last epoch, vertical, velocity and yaw maxima
+    (None for a reference without velocity or attitude)."""
     mask = (time >= start) & (time <= end)
     n = int(mask.sum())
     out: dict[str, Any] = {"start_s": float(start), "end_s": float(end),
@@ -377,8 +417,9 @@ def window_stats(time: np.ndarray, dr_n: np.ndarray, dv_n: np.ndarray, d_euler: 
         horizontal=horizontal_stats(hor),
         horizontal_end_m=float(hor[-1]),
         vertical_max_abs_m=float(np.abs(dr_n[mask, 2]).max()),
-        velocity_horizontal_max_m_s=float(np.hypot(dv_n[mask, 0], dv_n[mask, 1]).max()),
-        yaw_max_abs_deg=float(np.abs(d_euler[mask, 2]).max() * _DEG),
+        velocity_horizontal_max_m_s=None if dv_n is None else
+        float(np.hypot(dv_n[mask, 0], dv_n[mask, 1]).max()),
+        yaw_max_abs_deg=None if d_euler is None else float(np.abs(d_euler[mask, 2]).max() * _DEG),
     )
     return out
 
@@ -394,13 +435,14 @@ class Comparison:
     Attributes
     ----------
     time : (n,) float64
-        Compared epochs (the trajectory's) [s].
+        Compared epochs [s]: the trajectory's, or a positions-only reference's.
     dr_n : (n, 3) float64
         Position error north, east, down [m] (trajectory - reference).
-    dv_n : (n, 3) float64
-        Velocity error NED [m/s].
-    d_euler : (n, 3) float64
-        Roll, pitch, yaw error [rad], roll and yaw wrapped to [-pi, pi).
+    dv_n : (n, 3) float64 or None
+        Velocity error NED [m/s]; None against a positions-only reference.
+    d_euler : (n, 3) float64 or None
+        Roll, pitch, yaw error [rad], roll and yaw wrapped to [-pi, pi); None against a
+        positions-only reference.
     sigma_r_n, sigma_v_n, sigma_euler : (n, 3) float64 or None
         The trajectory's 1-sigma at the compared epochs [m, m/s, rad].
     outages : tuple of (start, end)
@@ -413,8 +455,8 @@ class Comparison:
 
     time: np.ndarray
     dr_n: np.ndarray
-    dv_n: np.ndarray
-    d_euler: np.ndarray
+    dv_n: np.ndarray | None
+    d_euler: np.ndarray | None
     sigma_r_n: np.ndarray | None
     sigma_v_n: np.ndarray | None
     sigma_euler: np.ndarray | None
@@ -476,13 +518,15 @@ def compare(
     ----------
     trajectory : Trajectory
         The solution under test; its sigma columns, when present, give the consistency.
-    reference : Trajectory
-        The reference, at the IMU, or at the GNSS antenna when ``l_ba_b`` is given.
+    reference : Trajectory or GnssData
+        The reference, at the IMU, or at the GNSS antenna when ``l_ba_b`` is given; a
+        positions-only reference (GnssData) is compared by :func:`compare_positions`.
     outages : iterable of (start, end)
         Windows [s] evaluated separately (GNSS outages).
     l_ba_b : (3,) array_like, optional
         Lever arm from the IMU to the antenna, body FRD [m]: the reference positions and
-        velocities are the antenna's and are moved to the IMU through the reference attitude.
+        velocities are the antenna's and are moved to the IMU through the reference attitude
+        (through the solution's attitude for a positions-only reference).
     min_overlap : float
         Smallest fraction of the trajectory's epochs that must be compared, in [0, 1].
     max_gap_s : float, optional
@@ -499,6 +543,9 @@ def compare(
         The reference has fewer than two epochs, the two do not overlap in time, or they
         overlap on less than ``min_overlap`` of the trajectory's epochs.
     """
+    if not isinstance(reference, Trajectory):
+        return compare_positions(trajectory, reference, outages=outages, l_ba_b=l_ba_b,
+                                 min_overlap=min_overlap, max_gap_s=max_gap_s)
     if not 0.0 <= min_overlap <= 1.0:
         raise ValueError(f"min_overlap must be in [0, 1], not {min_overlap!r}")
     windows = normalise_windows(outages)
@@ -540,6 +587,9 @@ def compare(
         "min_overlap": float(min_overlap),
         "reference_point": "imu" if l_ba_b is None else "antenna",
         "lever_arm_b_m": None if l_ba_b is None else [float(x) for x in np.ravel(l_ba_b)],
+        "lever_arm_attitude": None if l_ba_b is None else "reference",
+        "reference_kind": "full",
+        "compared_at": "trajectory epochs",
         "interpolation": "reference at the trajectory epochs: Hermite position, linear "
                          "velocity, rotation-vector attitude",
         "error_sign": "trajectory - reference",
@@ -558,9 +608,12 @@ def error_stats(comp: Comparison) -> dict:
     position["horizontal"] = horizontal_stats(comp.horizontal_m)
     position["vertical"] = axis_stats(-dr[:, 2], "m")  # height error, up positive
     position["3d"] = horizontal_stats(np.linalg.norm(dr, axis=1))
-    velocity = {name: axis_stats(dv[:, i], "m_s") for i, name in enumerate(_AXES_NED)}
-    velocity["horizontal"] = horizontal_stats(np.hypot(dv[:, 0], dv[:, 1]), "m_s")
-    attitude = {name: axis_stats(de[:, i], "deg", _DEG) for i, name in enumerate(_AXES_EULER)}
+    velocity = attitude = None
+    if dv is not None:
+        velocity = {name: axis_stats(dv[:, i], "m_s") for i, name in enumerate(_AXES_NED)}
+        velocity["horizontal"] = horizontal_stats(np.hypot(dv[:, 0], dv[:, 1]), "m_s")
+    if de is not None:
+        attitude = {name: axis_stats(de[:, i], "deg", _DEG) for i, name in enumerate(_AXES_EULER)}
 
     outages = [dict(index=k + 1, **window_stats(comp.time, dr, dv, de, a, b))
                for k, (a, b) in enumerate(comp.outages)]
@@ -580,8 +633,141 @@ def error_stats(comp: Comparison) -> dict:
     for group, err, sig, axes in (("position", dr, comp.sigma_r_n, _AXES_NED),
                                   ("velocity", dv, comp.sigma_v_n, _AXES_NED),
                                   ("attitude", de, comp.sigma_euler, _AXES_EULER)):
-        consistency[group] = None if sig is None else {
+        consistency[group] = None if sig is None or err is None else {
             name: inside_sigma(err[:, i], sig[:, i]) for i, name in enumerate(axes)}
     consistency["position_nees"] = None if comp.sigma_r_n is None else position_nees(dr, comp.sigma_r_n)
-    return {"position": position, "velocity": velocity, "attitude": attitude,
-            "outages": outages, "outside_outages": outside, "consistency": consistency}
+    out = {"position": position, "velocity": velocity, "attitude": attitude,
+           "outages": outages, "outside_outages": outside, "consistency": consistency}
+    omitted = comp.info.get("omitted")
+    if omitted:
+        out["omitted"] = dict(omitted)
+    return out
+
+
+#: Why the velocity and attitude errors are missing against a positions-only reference.
+OMITTED_POSITIONS_ONLY = {
+    "velocity": "the reference has positions only: no velocity errors",
+    "attitude": "the reference has positions only: no attitude errors",
+}
+
+
+def reference_gaps(time: np.ndarray, max_gap_s: float | None = None) -> list[list[float]]:
+    """``[start, end]`` of every interval of a series wider than ``max_gap_s`` [s] (default
+    :data:`GAP_FACTOR` median intervals)."""
+    t = np.asarray(time, dtype=float)
+    if t.size < 2:
+        return []
+    dt = np.diff(t)
+    limit = GAP_FACTOR * float(np.median(dt)) if max_gap_s is None else float(max_gap_s)
+    k = np.flatnonzero(dt > limit)
+    return [[float(t[i]), float(t[i + 1])] for i in k]
+
+
+def compare_positions(
+    trajectory: Trajectory,
+    reference: Any,
+    *,
+    outages: Iterable[Sequence[float]] = (),
+    l_ba_b: Sequence[float] | None = None,
+    min_overlap: float = DEFAULT_MIN_OVERLAP,
+    max_gap_s: float | None = None,
+) -> Comparison:
+    """Compare a trajectory with a positions-only reference at the reference's epochs.
+
+    The solution is interpolated at each reference epoch inside its span
+    (:func:`interpolate_trajectory`: Hermite position from the solution's velocity,
+    rotation-vector attitude); a reference epoch inside a gap of the solution (an interval
+    wider than :data:`GAP_FACTOR` median solution intervals) is left out, and nothing is
+    interpolated across a gap of the reference since only its own epochs are compared.  With
+    a lever arm the reference (the antenna's) is moved to the IMU through the solution's
+    attitude at that epoch, r_b = r_a - C_b_n l_ba_b (:func:`positions_at_imu`).  Velocity
+    and attitude errors are omitted: ``dv_n`` and ``d_euler`` are None, ``stats["velocity"]``
+    and ``stats["attitude"]`` None, the reason in ``stats["omitted"]``.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        The solution under test; its position sigmas, when present, interpolated linearly at
+        the reference epochs, give the position consistency.
+    reference : GnssData
+        Reference positions (``time``, ``L_a``, ``lambda_a``, ``h_a``), at the IMU, or at the
+        antenna when ``l_ba_b`` is given.
+    outages, l_ba_b, min_overlap : see :func:`compare`
+        ``min_overlap`` is the fraction of the trajectory's epochs inside the reference's
+        covered spans (its intervals up to ``max_gap_s``).
+    max_gap_s : float, optional
+        Widest reference interval counted as covered [s] (default :data:`GAP_FACTOR` median
+        reference intervals): it sets the coverage and the gaps the report lists.
+
+    Returns
+    -------
+    Comparison
+        At the compared reference epochs.
+
+    Raises
+    ------
+    DataError
+        Fewer than two reference epochs, no compared epoch, or less than ``min_overlap``
+        coverage.
+    """
+    if not 0.0 <= min_overlap <= 1.0:
+        raise ValueError(f"min_overlap must be in [0, 1], not {min_overlap!r}")
+    windows = normalise_windows(outages)
+    where = reference.source
+    if len(reference) < 2:
+        raise DataError("the reference has fewer than two epochs", where)
+    if len(trajectory) < 2:
+        raise DataError("the trajectory has fewer than two epochs", trajectory.source)
+    rt = reference.time
+    n_traj = len(trajectory)
+    covered = overlap_index(trajectory.time, rt, max_gap_s)
+    fraction = covered.size / n_traj
+    idx = overlap_index(rt, trajectory.time)       # reference epochs the solution spans
+    if idx.size == 0:
+        raise DataError(
+            f"the trajectory ({_span(trajectory.time)}) and the reference "
+            f"({_span(rt)}) do not overlap in time", where,
+            hint="both files must use the same time base")
+    if fraction < min_overlap:
+        raise DataError(
+            f"the reference covers {100 * fraction:.1f} % of the trajectory's epochs "
+            f"(trajectory {_span(trajectory.time)}, reference {_span(rt)}), "
+            f"less than the required {100 * min_overlap:.0f} %", where,
+            hint="check the time bases, or lower the required overlap (--min-overlap)")
+    t = rt[idx]
+    sol = interpolate_trajectory(trajectory, t)
+    L_ref, lam_ref, h_ref = reference.L_a[idx], reference.lambda_a[idx], reference.h_a[idx]
+    if l_ba_b is not None:
+        L_ref, lam_ref, h_ref = positions_at_imu(L_ref, lam_ref, h_ref, sol.C_b_n, l_ba_b)
+    dr = ned_position_error(sol.L_b, sol.lambda_b, sol.h_b, L_ref, lam_ref, h_ref)
+    sigma_r_n = None
+    if trajectory.sigma_r_n is not None:
+        sigma_r_n = np.column_stack([np.interp(t, trajectory.time, trajectory.sigma_r_n[:, i])
+                                     for i in range(3)])
+    gaps = reference_gaps(rt, max_gap_s)
+    info = {
+        "trajectory_epochs": n_traj,
+        "trajectory_span_s": [float(trajectory.time[0]), float(trajectory.time[-1])],
+        "reference_epochs": len(reference),
+        "reference_span_s": [float(rt[0]), float(rt[-1])],
+        "reference_rate_hz": float(1.0 / np.median(np.diff(rt))),
+        "reference_gaps_s": gaps,
+        "compared_epochs": int(idx.size),
+        "compared_span_s": [float(t[0]), float(t[-1])],
+        "overlap_fraction": float(fraction),
+        "min_overlap": float(min_overlap),
+        "reference_point": "imu" if l_ba_b is None else "antenna",
+        "lever_arm_b_m": None if l_ba_b is None else [float(x) for x in np.ravel(l_ba_b)],
+        "lever_arm_attitude": None if l_ba_b is None else "solution",
+        "reference_kind": "positions",
+        "compared_at": "reference epochs",
+        "interpolation": "solution at the reference epochs: Hermite position from the "
+                         "solution velocity, rotation-vector attitude; never across a "
+                         "reference gap",
+        "omitted": dict(OMITTED_POSITIONS_ONLY),
+        "error_sign": "trajectory - reference",
+    }
+    comp = Comparison(time=t, dr_n=dr, dv_n=None, d_euler=None, sigma_r_n=sigma_r_n,
+                      sigma_v_n=None, sigma_euler=None, outages=windows, info=info)
+    object.__setattr__(comp, "stats", error_stats(comp))
+    return comp

@@ -67,12 +67,17 @@ def series_summary(time: np.ndarray, gap_factor: float = GAP_FACTOR) -> dict:
 
 
 def trajectory_summary(trajectory) -> dict:
-    """A trajectory's epochs, rate, gaps and which 1-sigma columns it carries."""
+    """A trajectory's epochs, rate, gaps and which 1-sigma columns it carries; for a
+    positions-only reference (GnssData) ``kind`` is ``"positions"`` and only the position
+    sigmas can be there."""
     out = series_summary(trajectory.time)
     out["source"] = trajectory.source
+    positions_only = not hasattr(trajectory, "C_b_n")
+    if positions_only:
+        out["kind"] = "positions"
     out["sigmas"] = {"position": trajectory.sigma_r_n is not None,
-                     "velocity": trajectory.sigma_v_n is not None,
-                     "attitude": trajectory.sigma_euler is not None}
+                     "velocity": not positions_only and trajectory.sigma_v_n is not None,
+                     "attitude": getattr(trajectory, "sigma_euler", None) is not None}
     return out
 
 

@@ -33,10 +33,24 @@ def _windows(values: tuple[str, ...]) -> list[tuple[float, float]]:
     return windows
 
 
+def reference_format(config: str | None):
+    """The reference's column map (``truth.format``) of a run config file, or None."""
+    if config is None:
+        return None
+    from insproc.cli.common import load_run_config
+
+    return load_run_config(config, {}, {}).values.get("truth.format")
+
+
 @click.command("report")
 @click.argument("trajectory", type=click.Path(dir_okay=False))
 @click.option("--truth", "truth", default=None, type=click.Path(dir_okay=False),
-              help="Reference trajectory (trajectory.csv layout) to compute the errors against.")
+              help="Reference to compute the errors against: a trajectory (trajectory.csv "
+                   "layout), or positions only (RTK fixes with gaps, RTKLIB .pos, NMEA, a CSV "
+                   "of time, lat, lon, height under known header names or with the config's "
+                   "truth.format): then position errors at the reference epochs only.")
+@click.option("--config", "config", default=None, type=click.Path(dir_okay=False),
+              help="The run's config (YAML): its truth.format column map reads --truth.")
 @click.option("--outages", "outages", multiple=True, metavar="FILE|START,END",
               help="GNSS outage window [s], or a file of them (JSON list, scenario.json, run.json, "
                    "or START,END lines); repeatable.")
@@ -51,7 +65,8 @@ def _windows(values: tuple[str, ...]) -> list[tuple[float, float]]:
               help="GNSS fixes (gnss.csv layout): availability, fix quality, track map.")
 @click.option("--lever-arm", "lever_arm", default=None, metavar="X,Y,Z",
               help=_LEVER_ARM_HELP + " The reference positions are then the antenna's and are "
-                   "moved to the IMU through the reference attitude.")
+                   "moved to the IMU through the reference attitude, or through the solution's "
+                   "attitude when the reference has positions only.")
 @click.option("--min-overlap", "min_overlap", type=click.FloatRange(0.0, 1.0), default=None,
               help="Smallest fraction of the trajectory's epochs the reference must cover "
                    "[default: 0.5].")
@@ -63,7 +78,8 @@ def _windows(values: tuple[str, ...]) -> list[tuple[float, float]]:
 @click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text",
               show_default=True, help="Summary on stdout: a few lines, or the report.json content.")
 @click.option("--quiet", is_flag=True, help="No summary (text format).")
-def report_command(trajectory: str, truth: str | None, outages: tuple[str, ...],
+def report_command(trajectory: str, truth: str | None, config: str | None,
+                   outages: tuple[str, ...],
                    states_path: str | None, innovations_path: str | None, run_path: str | None,
                    gnss_path: str | None,
                    lever_arm: str | None, min_overlap: float | None, plots: bool, output_dir: str,
@@ -71,6 +87,7 @@ def report_command(trajectory: str, truth: str | None, outages: tuple[str, ...],
     """Report on TRAJECTORY (trajectory.csv layout): errors against --truth with the outage
     windows and consistency, GNSS, filter measurements and biases, figures."""
     from insproc.io.csv import read_gnss, read_trajectory
+    from insproc.io.reference import read_reference
     from insproc.io.outputs import OutputDir
     from insproc.io.report_files import (REPORT_OUTPUTS, read_filter_stats, read_innovations,
                                          read_states, write_report)
@@ -84,16 +101,22 @@ def report_command(trajectory: str, truth: str | None, outages: tuple[str, ...],
     out.check_free(*REPORT_OUTPUTS)
 
     traj = read_trajectory(trajectory)
-    reference = read_trajectory(truth) if truth is not None else None
+    reference, layout = None, None
+    if truth is not None:
+        reference, layout = read_reference(truth, reference_format(config))
     states = read_states(states_path) if states_path is not None else None
     innovations = read_innovations(innovations_path) if innovations_path is not None else None
     gnss = read_gnss(gnss_path) if gnss_path is not None else None
     filter_stats = read_filter_stats(run_path) if run_path is not None else None
     files = {name: str(p) for name, p in (("trajectory", trajectory), ("reference", truth),
                                           ("states", states_path), ("innovations", innovations_path),
-                                          ("run", run_path), ("gnss", gnss_path)) if p is not None}
+                                          ("run", run_path), ("gnss", gnss_path),
+                                          ("config", config)) if p is not None}
+    info: dict = {"command": "insproc report", "files": files}
+    if layout is not None:
+        info["reference_layout"] = layout.description
     report = build_report(traj, reference, windows, states=states, innovations=innovations,
-                          gnss=gnss, info={"command": "insproc report", "files": files},
+                          gnss=gnss, info=info,
                           l_ba_b=l_ba_b,
                           min_overlap=DEFAULT_MIN_OVERLAP if min_overlap is None else min_overlap,
                           title=f"insproc report: {Path(trajectory).name}", figures=plots,

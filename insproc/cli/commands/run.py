@@ -39,8 +39,9 @@ from insproc.cli.options import collect_overrides, input_options, progress_bar, 
 @click.option("--plots/--no-plots", default=True, show_default=True,
               help="Figures of the report (OUTPUT_DIR/figures, embedded in report.html).")
 @click.option("--truth", "truth_path", type=click.Path(dir_okay=False), default=None,
-              help="Reference trajectory (canonical trajectory CSV) for the report's error "
-                   "statistics.")
+              help="Reference for the report's error statistics: a trajectory (canonical "
+                   "trajectory CSV) or positions only (as `insproc report --truth` reads them, "
+                   "truth.format for a foreign layout).")
 @click.option("--overwrite", is_flag=True, help="Replace existing outputs.")
 @click.option("--quiet", is_flag=True, help="No progress bar or summary on stderr.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
@@ -71,7 +72,7 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     from insproc.cli.common import (finish_with_findings, json_text, load_run_config,
                                     readdress_key, require_imu, run_record, sha256_of)
     from insproc.errors import ConfigError
-    from insproc.io.csv import (read_gnss, read_imu, read_mag, read_trajectory, write_table,
+    from insproc.io.csv import (read_gnss, read_imu, read_mag, write_table,
                                 write_trajectory)
     from insproc.io.mcap_input import is_mcap, mcap_readers, message_drop_events
     from insproc.io.outputs import OutputDir
@@ -127,7 +128,12 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     mag = read_mag(cfg.mag.file, cfg.mag.format) if cfg.mag.file is not None else None
     if mag is not None and not is_mcap(cfg.mag.file) and str(cfg.mag.file) != "-":
         rows["mag"] = _LogLines(cfg.mag.file, cfg.mag.format, "mag", mag.time)
-    truth = read_trajectory(truth_path) if truth_path is not None else None
+    if truth_path is not None:
+        from insproc.io.reference import read_reference
+
+        truth = read_reference(truth_path, cfg.values.get("truth.format"))[0]
+    else:
+        truth = None
     t_read = time.perf_counter() - t0
 
     inputs = {}
