@@ -53,7 +53,7 @@ def _load_config(config_path: str | None, calibration: str | None, overrides: di
 
 
 @click.command("ahrs")
-@click.argument("config", required=False, type=click.Path(dir_okay=False))
+@click.argument("config", required=False, type=click.Path())
 @click.option("-o", "--output-dir", "output_dir", required=True, type=click.Path(file_okay=False),
               help="Folder for attitude.csv, ahrs.json and the report.")
 @input_options
@@ -77,37 +77,39 @@ def ahrs_command(ctx: click.Context, config: str | None, output_dir: str, method
     gyros in between (Groves 2015 sec. V.C-D); attitude.csv goes to OUTPUT_DIR.
 
     CONFIG is a YAML run config (imu/mag sections, column maps, calibration, and an optional
-    ahrs: section; see insproc.pipeline.ahrs), or an MCAP log; every input can also be given
-    on the command line.  An estimated bias far beyond the IMU's grade, and a complementary
+    ahrs: section; see insproc.pipeline.ahrs), or the log itself (MCAP, ROS 1 bag, ROS 2 bag
+    folder or .db3); every input can also be given on the command line.  The logs are read
+    and checked as `insproc run` reads them: records with NaN, repeated or backward times and
+    unreadable lines are left out and said on stderr (one line per kind with the file and
+    line), exit status 1.  An estimated bias far beyond the IMU's grade, and a complementary
     filter's heading that a gyro bias not measured at rest may have spoilt beyond
-    ahrs.heading_limit (5 deg at 3 sigma), are findings: one line on stderr, the verdict in
-    ahrs.json, exit status 1 (everything is written).
+    ahrs.heading_limit (5 deg at 3 sigma), are findings too: one line on stderr, the verdict
+    in ahrs.json, exit status 1 (everything is written).
     """
     from insproc.cli.common import finish_with_findings, require_imu, run_record, sha256_of
-    from insproc.io.csv import read_gnss, read_imu, read_mag, read_trajectory, write_table
-    from insproc.io.mcap_input import is_mcap, mcap_readers
+    from insproc.cli.logs import checked_logs, log_argument, read_logs
+    from insproc.integrity.guard import verdict_of
+    from insproc.io.csv import read_trajectory, write_table
     from insproc.io.outputs import OutputDir
     from insproc.io.report_files import REPORT_OUTPUTS, write_report
     from insproc.pipeline.ahrs import attitude_report, attitude_table, run_ahrs_log, with_method
 
     overrides, origin = collect_overrides(params)
-    if config is not None and is_mcap(config):     # `insproc ahrs log.mcap`: the log is the input
-        overrides.setdefault("imu.file", config)
-        origin.setdefault("imu.file", "CONFIG")
-        config = None
+    config = log_argument(config, overrides, origin)    # `insproc ahrs log.bag`: the log
     cfg, options = _load_config(config, calibration, overrides, origin)
     options = with_method(options, method)
     require_imu(cfg)
     out = OutputDir(output_dir, overwrite=overwrite)
     out.check_free(*OUTPUTS, *REPORT_OUTPUTS)
-    cfg, read_imu, _, read_mag, _ = mcap_readers(cfg, read_imu, read_gnss, read_mag)
-    imu = read_imu(cfg.imu.file, cfg.imu.format)
-    mag = read_mag(cfg.mag.file, cfg.mag.format) if cfg.mag.file is not None else None
+    logs = read_logs(cfg, gnss=False)
+    cfg = logs.cfg
+    checked = checked_logs(logs)
     truth = read_trajectory(truth_path) if truth_path is not None else None
-    run = run_ahrs_log(cfg, options, imu, mag)
+    run = run_ahrs_log(cfg, options, checked.imu, checked.mag)
+    findings = checked.findings + list(run.findings)
     report = attitude_report(run, truth, figures=plots)
     inputs = {}
-    for name, section, data in (("imu", cfg.imu, imu), ("mag", cfg.mag, mag)):
+    for name, section, data in (("imu", cfg.imu, logs.imu), ("mag", cfg.mag, logs.mag)):
         if section.file is not None:
             inputs[name] = {"file": str(section.file), "sha256": sha256_of(section.file),
                             "samples": len(data)}
@@ -118,12 +120,13 @@ def ahrs_command(ctx: click.Context, config: str | None, output_dir: str, method
         write_table(out.stage("attitude.csv"), attitude_table(run.result))
         write_report(out, report)
         with open(out.stage("ahrs.json"), "w", encoding="utf-8") as fh:
-            fh.write(run_record(config, cfg, inputs, {**run.info, "ahrs_options": options}, stats))
+            fh.write(run_record(config, cfg, inputs, {**run.info, "ahrs_options": options}, stats,
+                                findings=[f.to_dict() for f in findings]))
     res = run.result
     summary = {"output_dir": str(out.root), "attitude": str(out.root / "attitude.csv"),
                "epochs": int(res.time.size), "start": float(res.time[0]),
                "end": float(res.time[-1]), "method": options["method"],
-               "errors": stats["errors"], "verdict": run.info["guard"]["verdict"]}
+               "errors": stats["errors"], "verdict": verdict_of(findings)}
     if as_json:
         click.echo(json.dumps(summary, allow_nan=False))
     elif not quiet:
@@ -131,4 +134,4 @@ def ahrs_command(ctx: click.Context, config: str | None, output_dir: str, method
                    f"{summary['start']:.3f} .. {summary['end']:.3f} s): {options['method']}")
         for line in report.summary_lines()[1:]:
             click.echo("  " + line)
-    finish_with_findings(ctx, run.findings)
+    finish_with_findings(ctx, findings)

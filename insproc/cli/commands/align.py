@@ -10,7 +10,7 @@ from insproc.cli.options import collect_overrides, input_options
 
 
 @click.command("align")
-@click.argument("config", required=False, type=click.Path(dir_okay=False))
+@click.argument("config", required=False, type=click.Path())
 @click.option("-o", "--output-dir", "output_dir", required=True, type=click.Path(file_okay=False),
               help="Folder for alignment.json.")
 @input_options
@@ -24,23 +24,31 @@ def align_command(ctx: click.Context, config: str | None, output_dir: str, overw
     With no heading source (gyrocompassing refused, no usable magnetometer, no GNSS track)
     roll and pitch still go to alignment.json, yaw is null with what each method lacked, one
     line goes to stderr and the exit status is 1.
+
+    CONFIG is a run config or the log itself (MCAP, ROS bag).  The logs are read and checked
+    as `insproc run` reads them; what the checks leave out is said on stderr, one line per
+    kind, and the exit status is then 1.
     """
     import numpy as np
 
     from insproc.cli.common import finish_with_findings, load_run_config, require_imu
+    from insproc.cli.logs import checked_logs, log_argument, read_logs
     from insproc.errors import ConfigError
-    from insproc.io.csv import read_gnss, read_imu, read_mag
     from insproc.io.outputs import OutputDir
     from insproc.pipeline.align import align, alignment_findings
     from insproc.pipeline.run import imu_spec
 
     overrides, origin = collect_overrides(params)
+    config = log_argument(config, overrides, origin)    # `insproc align log.bag`: the log
     cfg = load_run_config(config, overrides, origin)
     require_imu(cfg)
     out = OutputDir(output_dir, overwrite=overwrite)
     out.check_free("alignment.json")
-    imu = read_imu(cfg.imu.file, cfg.imu.format).between(cfg.start, cfg.end)
-    gnss = read_gnss(cfg.gnss.file, cfg.gnss.format) if cfg.gnss.file is not None else None
+    logs = read_logs(cfg)
+    cfg = logs.cfg
+    checked = checked_logs(logs)
+    imu = checked.imu.between(cfg.start, cfg.end)
+    gnss = checked.gnss
     if cfg.init.has_position:
         L_b = cfg.init.L_b
     elif gnss is not None and len(gnss):
@@ -48,7 +56,7 @@ def align_command(ctx: click.Context, config: str | None, output_dir: str, overw
     else:
         raise ConfigError("the latitude is needed for gyrocompassing", source="init.position",
                           hint="give init.position or a GNSS log")
-    mag = read_mag(cfg.mag.file, cfg.mag.format) if cfg.mag.file is not None else None
+    mag = checked.mag
     record = align(cfg, imu, gnss, imu_spec(cfg), L_b, mag=mag, require_heading=False)
     with out:
         with open(out.stage("alignment.json"), "w", encoding="utf-8") as fh:
@@ -60,4 +68,4 @@ def align_command(ctx: click.Context, config: str | None, output_dir: str, overw
         yaw = "null" if record["yaw_deg"] is None else f"{record['yaw_deg']:.3f}"
         click.echo(f"roll {record['roll_deg']:.3f}, pitch {record['pitch_deg']:.3f}, "
                    f"yaw {yaw} deg ({'; '.join(record['method'])})")
-    finish_with_findings(ctx, alignment_findings(record))
+    finish_with_findings(ctx, checked.findings + list(alignment_findings(record)))

@@ -20,7 +20,7 @@ _UNITS = {
 
 
 @click.command("allan")
-@click.argument("config", required=False, type=click.Path(dir_okay=False))
+@click.argument("config", required=False, type=click.Path())
 @click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
               help="IMU spec YAML to write (datasheet units; usable as imu.errors of a run).")
 @input_options
@@ -28,29 +28,37 @@ _UNITS = {
               help="Write the Allan deviation curves and the fits as a PNG.")
 @click.option("--overwrite", is_flag=True, help="Replace existing outputs.")
 @click.option("--json", "as_json", is_flag=True, help="Print the fit as JSON on stdout.")
-def allan_command(config: str | None, output: str, plot: str | None, overwrite: bool,
+@click.pass_context
+def allan_command(ctx: click.Context, config: str | None, output: str, plot: str | None, overwrite: bool,
                   as_json: bool, **params) -> None:
     """Allan deviation of a static IMU log (one curve per axis) and the fitted noise model:
     white noise, bias random walk and a Gauss-Markov bias instability, written as an IMU spec
-    (white noise plus, per triad, the in-run bias term that dominates; all terms in --json)."""
+    (white noise plus, per triad, the in-run bias term that dominates; all terms in --json).
+
+    CONFIG is a run config or the log itself (MCAP, ROS bag).  The log is read and checked as
+    `insproc run` reads it; what the checks leave out is said on stderr, one line per kind,
+    and the exit status is then 1."""
     from pathlib import Path
 
     import numpy as np
     import yaml
 
-    from insproc.cli.common import load_run_config, require_imu
+    from insproc.cli.common import finish_with_findings, load_run_config, require_imu
+    from insproc.cli.logs import checked_logs, log_argument, read_logs
     from insproc.errors import DataError
-    from insproc.io.csv import read_imu
     from insproc.io.outputs import OutputDir
     from insproc.sensors.allan import fit_noise_model, overlapping_adev
 
     overrides, origin = collect_overrides(params)
+    config = log_argument(config, overrides, origin)    # `insproc allan log.bag`: the log
     cfg = load_run_config(config, overrides, origin)
     require_imu(cfg)
     target = Path(output)
     out = OutputDir(target.parent if str(target.parent) else ".", overwrite=overwrite)
     out.check_free(target.name, *([Path(plot).name] if plot else []))
-    imu = read_imu(cfg.imu.file, cfg.imu.format).between(cfg.start, cfg.end)
+    logs = read_logs(cfg, gnss=False, mag=False)
+    checked = checked_logs(logs)
+    imu = checked.imu.between(cfg.start, cfg.end)
     if imu.duration < 60.0:
         raise DataError(f"{imu.duration:.1f} s of data: an Allan analysis needs a static log of "
                         "at least a minute (hours for the bias terms)", source=imu.source)
@@ -99,6 +107,7 @@ def allan_command(config: str | None, output: str, plot: str | None, overwrite: 
     else:
         for section in ("gyroscope", "accelerometer"):
             click.echo(f"{section}: " + "; ".join(f"{k} {v}" for k, v in spec[section].items()))
+    finish_with_findings(ctx, checked.findings)
 
 
 def _plot(curves: dict, path) -> None:

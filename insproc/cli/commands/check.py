@@ -13,7 +13,7 @@ EXIT_STATUS = {"clean": 0, "warnings": 1, "errors": 1}
 
 
 @click.command("check")
-@click.argument("config", required=False, type=click.Path(dir_okay=False))
+@click.argument("config", required=False, type=click.Path())
 @input_options
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON on stdout.")
 @click.option("--all-events", is_flag=True,
@@ -27,14 +27,21 @@ def check_command(ctx: click.Context, config: str | None, as_json: bool, all_eve
     repeated records, NaN, time-stamp gaps, duplicates, time going backwards, rate changes,
     GNSS jumps and outliers, fix-quality drops, magnetometer field magnitudes beyond the
     World Magnetic Model's, and incomplete or malformed lines.  CONFIG and the options are
-    those of `insproc run`.  Exit status: 0 clean (at most notes), 1 warnings or errors
-    found, 2 unusable input.
+    those of `insproc run` (CONFIG may be the log itself: MCAP, ROS bag).  What a run would
+    leave out or bridge is also said on stderr as the run says it (one line per kind, with
+    the file and line).  Exit status: 0 clean (at most notes), 1 warnings or errors found,
+    2 unusable input.
     """
-    from insproc.cli.common import load_run_config
+    from insproc.cli.common import finding_line, load_run_config
+    from insproc.cli.logs import log_argument
 
     overrides, origin = collect_overrides(params)
+    config = log_argument(config, overrides, origin)    # `insproc check log.bag`: the log
     cfg = load_run_config(config, overrides, origin)
     report = input_check_report(cfg)
+    if report.verdict != "clean":
+        for finding in run_findings_of(cfg):
+            click.echo(finding_line(finding), err=True)
     status = EXIT_STATUS[report.verdict]
     record = report.to_dict(max_per_kind=None if all_events else report.thresholds.max_events_per_kind)
     record["exit_status"] = status
@@ -99,6 +106,20 @@ def input_check_report(cfg):
         decimal_year=cfg["time.date"], mag_hard_iron_b=hard, mag_soft_iron=soft,
         gnss_sigma_scale=cfg["gnss.sigma_scale"], gnss_default_sigma_r_n=cfg["gnss.sigma"],
         gnss_default_sigma_v_n=cfg["gnss.velocity_sigma"], extra_events=extra)
+
+
+def run_findings_of(cfg) -> list:
+    """What `insproc run` would say of the config's logs before it processes them: the
+    findings of :func:`insproc.cli.logs.checked_logs` (records left out, gaps bridged), with
+    the file and line; none when a log cannot be read as the run reads it (the report says
+    why)."""
+    from insproc.cli.logs import checked_logs, read_logs
+    from insproc.errors import InsprocError
+
+    try:
+        return checked_logs(read_logs(cfg)).findings
+    except InsprocError:
+        return []
 
 
 def _message_log_report(cfg):

@@ -10,7 +10,7 @@ from insproc.cli.options import collect_overrides, input_options
 
 
 @click.command("magcal")
-@click.argument("config", required=False, type=click.Path(dir_okay=False))
+@click.argument("config", required=False, type=click.Path())
 @click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
               help="Calibration YAML to write (mag.hard_iron, mag.soft_iron: a config fragment).")
 @input_options
@@ -19,30 +19,43 @@ from insproc.cli.options import collect_overrides, input_options
                    "(or the first GNSS fix) and time.date.")
 @click.option("--overwrite", is_flag=True, help="Replace an existing output.")
 @click.option("--json", "as_json", is_flag=True, help="Print the calibration as JSON on stdout.")
-def magcal_command(config: str | None, output: str, intensity: float | None, overwrite: bool,
+@click.pass_context
+def magcal_command(ctx: click.Context, config: str | None, output: str, intensity: float | None, overwrite: bool,
                    as_json: bool, **params) -> None:
-    """Fit the magnetometer's hard iron and soft iron to a log turned through many attitudes."""
+    """Fit the magnetometer's hard iron and soft iron to a log turned through many attitudes.
+
+    CONFIG is a run config or the log itself (MCAP, ROS bag: its magnetometer messages).  The
+    logs are read and checked as `insproc run` reads them; what the checks leave out is said
+    on stderr, one line per kind, and the exit status is then 1."""
     from pathlib import Path
 
     import numpy as np
     import yaml
 
     from insproc import geomagnetic
-    from insproc.cli.common import load_run_config
+    from insproc.cli.common import finish_with_findings, load_run_config
+    from insproc.cli.logs import checked_logs, log_argument, read_logs
     from insproc.errors import ConfigError, DataError
-    from insproc.io.csv import read_gnss, read_mag
     from insproc.io.outputs import OutputDir
     from insproc.pipeline.align import FIELD_CHECK_YEAR
     from insproc.sensors.magcal import calibrate
 
     overrides, origin = collect_overrides(params)
+    config = log_argument(config, overrides, origin, key="mag.file")    # `magcal log.bag`
     cfg = load_run_config(config, overrides, origin)
     if cfg.mag.file is None:
         raise ConfigError("no magnetometer log given", source="mag.file", hint="--mag FILE")
     target = Path(output)
     out = OutputDir(target.parent if str(target.parent) else ".", overwrite=overwrite)
     out.check_free(target.name)
-    mag = read_mag(cfg.mag.file, cfg.mag.format).between(cfg.start, cfg.end)
+    need_gnss = intensity is None and not cfg.init.has_position
+    logs = read_logs(cfg, imu=False, gnss=need_gnss)
+    cfg = logs.cfg
+    checked = checked_logs(logs, ignore=("mag_field",))     # the field is uncalibrated
+    if checked.mag.direction_only:
+        raise DataError("the magnetometer gives unit vectors (the field's direction only): "
+                        "there is no magnitude to calibrate", source=checked.mag.source)
+    mag = checked.mag.between(cfg.start, cfg.end)
     F, where = None, "--intensity"
     if intensity is not None:
         F = intensity * 1e-6
@@ -50,8 +63,8 @@ def magcal_command(config: str | None, output: str, intensity: float | None, ove
         pos = None
         if cfg.init.has_position:
             pos = (cfg.init.L_b, cfg.init.lambda_b, cfg.init.h_b)
-        elif cfg.gnss.file is not None:
-            g = read_gnss(cfg.gnss.file, cfg.gnss.format)
+        elif checked.gnss is not None and len(checked.gnss):
+            g = checked.gnss
             pos = (float(g.L_a[0]), float(g.lambda_a[0]), float(g.h_a[0]))
         if pos is not None:
             year = cfg["time.date"] if cfg["time.date"] is not None else FIELD_CHECK_YEAR
@@ -84,3 +97,4 @@ def magcal_command(config: str | None, output: str, intensity: float | None, ove
     else:
         click.echo(f"hard iron {np.round(record['hard_iron_uT'], 3).tolist()} uT; soft iron "
                    f"{np.round(cal.soft_iron, 4).tolist()}; residual {record['residual_percent']:.2f} %")
+    finish_with_findings(ctx, checked.findings)

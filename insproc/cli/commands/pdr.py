@@ -10,7 +10,7 @@ from insproc.cli.options import collect_overrides, input_options
 
 
 @click.command("pdr")
-@click.argument("config", required=False, type=click.Path(dir_okay=False))
+@click.argument("config", required=False, type=click.Path())
 @click.option("-o", "--output-dir", "output_dir", required=True, type=click.Path(file_okay=False),
               help="Folder for steps.csv, track.csv and pdr.json.")
 @input_options
@@ -23,23 +23,29 @@ from insproc.cli.options import collect_overrides, input_options
 @click.option("--overwrite", is_flag=True, help="Replace existing outputs.")
 @click.option("--quiet", is_flag=True, help="No summary on stderr.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
-def pdr_command(config: str | None, output_dir: str, step_model: str | None,
+@click.pass_context
+def pdr_command(ctx: click.Context, config: str | None, output_dir: str, step_model: str | None,
                 step_length: float | None, calibrate: str | None, overwrite: bool, quiet: bool,
                 as_json: bool, **params) -> None:
     """Count steps, size them, head them: a 2-D track from a body-worn IMU.
 
     CONFIG is a YAML run config (imu/gnss/mag files, init.*, pdr.*, zupt.* of the rest
-    detector; see `insproc config show`); every input can also be given on the command line.
-    Writes OUTPUT_DIR/steps.csv (one row per step), track.csv (pdr.track_rate) and pdr.json
-    (model coefficients, calibration, counts).
+    detector; see `insproc config show`), or the log itself (MCAP, ROS bag); every input can
+    also be given on the command line.  Writes OUTPUT_DIR/steps.csv (one row per step),
+    track.csv (pdr.track_rate) and pdr.json (model coefficients, calibration, counts).
+    The logs are read and checked as `insproc run` reads them: records left out (NaN,
+    repeated or backward times, unreadable lines) are said on stderr, one line per kind with
+    the file and line, and the exit status is 1.
     """
-    from insproc.cli.common import json_text, load_run_config, require_imu
+    from insproc.cli.common import finish_with_findings, json_text, load_run_config, require_imu
+    from insproc.cli.logs import checked_logs, log_argument, read_logs
     from insproc.errors import ConfigError
-    from insproc.io.csv import read_gnss, read_imu, read_mag, write_table
+    from insproc.io.csv import write_table
     from insproc.io.outputs import OutputDir
     from insproc.pipeline.pdr import run_pdr
 
     overrides, origin = collect_overrides(params)
+    config = log_argument(config, overrides, origin)    # `insproc pdr log.bag`: the log
     for key, value, option in (("pdr.step_model", step_model, "--step-model"),
                                ("pdr.step_length", step_length, "--step-length"),
                                ("pdr.calibrate", calibrate, "--calibrate")):
@@ -50,11 +56,11 @@ def pdr_command(config: str | None, output_dir: str, step_model: str | None,
     require_imu(cfg)
     out = OutputDir(output_dir, overwrite=overwrite)
     out.check_free("steps.csv", "track.csv", "pdr.json")
-    imu = read_imu(cfg.imu.file, cfg.imu.format)
-    gnss = read_gnss(cfg.gnss.file, cfg.gnss.format) if cfg.gnss.file is not None else None
-    mag = read_mag(cfg.mag.file, cfg.mag.format) if cfg.mag.file is not None else None
+    logs = read_logs(cfg)
+    cfg = logs.cfg
+    checked = checked_logs(logs)
     try:
-        result = run_pdr(cfg, imu, gnss, mag)
+        result = run_pdr(cfg, checked.imu, checked.gnss, checked.mag)
     except ConfigError as exc:     # addressed to the option that set the key, if one did
         if exc.source in origin:
             raise ConfigError(exc.message, source=origin[exc.source], hint=exc.hint) from None
@@ -63,7 +69,8 @@ def pdr_command(config: str | None, output_dir: str, step_model: str | None,
         write_table(out.stage("steps.csv"), result.steps_table())
         write_table(out.stage("track.csv"), result.track_table(cfg["pdr.track_rate"]))
         with open(out.stage("pdr.json"), "w", encoding="utf-8") as fh:
-            fh.write(json_text({"config": cfg.raw, "info": result.info, "stats": result.stats}))
+            fh.write(json_text({"config": cfg.raw, "info": result.info, "stats": result.stats,
+                                "findings": [f.to_dict() for f in checked.findings]}))
     st = result.stats
     summary = {"output_dir": str(out.root), "steps": st["steps"], "distance_m": st["distance_m"],
                "motion": st["motion"], "calibrated": result.info["calibration"]["fitted"],
@@ -74,3 +81,4 @@ def pdr_command(config: str | None, output_dir: str, step_model: str | None,
         click.echo(f"wrote {out.root}: {st['steps']} steps, {st['distance_m']:.1f} m "
                    f"({', '.join(f'{k} {v}' for k, v in st['motion'].items())}); step lengths "
                    + ("fitted from GNSS" if summary["calibrated"] else cfg["pdr.step_model"]))
+    finish_with_findings(ctx, checked.findings)

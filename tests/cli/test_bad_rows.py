@@ -1,0 +1,153 @@
+"""Every command that takes an IMU log handles bad records as `insproc run` does: a log with
+NaN records, a line that is no number and a repeated time stamp is read, the records are left
+out, and each command says so on stderr in the same words (the file, the line of the first
+such record, the count), exit status 1.  And every such command takes a ROS bag or an MCAP as
+its positional argument, as `insproc run log.bag` does.
+
+The log is `insproc simulate`'s: a walker standing 62 s (long enough for an Allan analysis),
+then walking, with a consumer IMU at 100 Hz, GNSS and a magnetometer."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from insproc.cli.main import cli
+
+SCENARIO = """\
+name: bad-rows
+seed: 8
+start: {position: [52.2, 0.12, 20], heading: 40 deg}
+platform: pedestrian
+gait: {mount: body, step_length: 0.75 m, step_frequency: 1.85 Hz}
+imu: {rate: 100 Hz, kind: rate, grade: consumer}
+gnss: {rate: 1 Hz, sigma: [3, 3, 6], velocity_sigma: 0.2 m/s, fix: 1}
+mag: {rate: 20 Hz, declination: 0 deg, inclination: 67 deg, intensity: 49 uT, noise: 0.5 uT}
+segments:
+  - stationary: {duration: 62 s}
+  - walk: {duration: 15 s}
+"""
+#: the lines (1-based, the header is line 1) of the damages, far apart
+NAN_LINES = (1201, 1202, 1203)
+TEXT_LINE = 2501
+REPEAT_LINE = 4001
+
+#: the commands that take an IMU log, and the arguments each needs besides it
+COMMANDS = {
+    "run": lambda out, sim: ["run", "-o", out, "--no-plots", "--no-smooth",
+                             "--init-att", f"0,0,{sim['yaw']}", "--gnss", sim["gnss"]],
+    "ahrs": lambda out, sim: ["ahrs", "-o", out, "--no-plots", "--mag", sim["mag"]],
+    "pdr": lambda out, sim: ["pdr", "-o", out, "--gnss", sim["gnss"], "--mag", sim["mag"]],
+    "allan": lambda out, sim: ["allan", "-o", Path(out) / "spec.yaml"],
+    "check": lambda out, sim: ["check"],
+    "align": lambda out, sim: ["align", "-o", out, "--mag", sim["mag"]],
+}
+#: every command is given the log, its grade, the start position and the platform
+COMMON = ("--imu-grade", "consumer", "--platform", "pedestrian-body")
+
+
+@pytest.fixture(scope="module")
+def sim(tmp_path_factory):
+    root = tmp_path_factory.mktemp("bad_rows")
+    (root / "s.yaml").write_text(SCENARIO)
+    r = CliRunner().invoke(cli, ["simulate", str(root / "s.yaml"), "-o", str(root / "sim"),
+                                 "--quiet"], catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    sim = root / "sim"
+    truth = (sim / "truth.csv").read_text().splitlines()
+    first = dict(zip(truth[0].split(","), truth[1].split(",")))
+    lines = (sim / "imu.csv").read_text().splitlines()
+    for k in NAN_LINES:
+        cells = lines[k - 1].split(",")
+        cells[2] = "nan"
+        lines[k - 1] = ",".join(cells)
+    cells = lines[TEXT_LINE - 1].split(",")
+    cells[4] = "0.1x"
+    lines[TEXT_LINE - 1] = ",".join(cells)
+    lines.insert(REPEAT_LINE - 1, lines[REPEAT_LINE - 2])       # the record before, again
+    (root / "bad.csv").write_text("\n".join(lines) + "\n")
+    t = {k: float(lines[k - 1].split(",")[0]) for k in (NAN_LINES[0], TEXT_LINE - 1, REPEAT_LINE)}
+    return {"imu": str(sim / "imu.csv"), "bad": str(root / "bad.csv"), "gnss": str(sim / "gnss.csv"),
+            "mag": str(sim / "mag.csv"), "yaw": first["yaw"], "t": t,
+            "pos": f"{first['lat']},{first['lon']},{first['height']}"}
+
+
+def invoke(*args):
+    return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
+
+
+def said(result) -> list[str]:
+    return [ln for ln in result.stderr.splitlines() if "left out" in ln]
+
+
+@pytest.fixture(scope="module")
+def run_lines(sim, tmp_path_factory):
+    """What `insproc run` says of the damaged log: the wording every command must share."""
+    out = tmp_path_factory.mktemp("run_ref")
+    r = invoke(*COMMANDS["run"](out / "o", sim), "--imu", sim["bad"], *COMMON,
+               "--init-pos", sim["pos"], "--quiet")
+    assert r.exit_code == 1, r.output
+    return said(r)
+
+
+def test_run_says_each_kind_once_with_file_line_and_count(run_lines, sim):
+    bad = sim["bad"]
+    assert run_lines == [
+        f"insproc: warning: {bad}:{NAN_LINES[0]}: 3 records with NaN left out "
+        f"(first at t={sim['t'][NAN_LINES[0]]:.3f} s)",
+        # an unreadable line is dated by the record before it
+        f"insproc: warning: {bad}:{TEXT_LINE}: 1 unreadable line left out "
+        f"(first at t={sim['t'][TEXT_LINE - 1]:.3f} s)",
+        f"insproc: warning: {bad}:{REPEAT_LINE}: 1 record repeating the previous time stamp "
+        f"left out (first at t={sim['t'][REPEAT_LINE]:.3f} s)",
+    ], "\n".join(run_lines)
+
+
+@pytest.mark.parametrize("command", [c for c in COMMANDS if c != "run"])
+def test_every_command_leaves_out_and_says_the_same(command, sim, run_lines, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    r = invoke(*COMMANDS[command](out / "o", sim), "--imu", sim["bad"], *COMMON,
+               "--init-pos", sim["pos"])
+    assert r.exit_code == 1, r.output
+    assert "Traceback" not in r.output and "not a finite number" not in r.output
+    assert said(r) == run_lines, r.stderr
+    # the clean log: nothing said, nothing left out
+    clean = invoke(*COMMANDS[command](tmp_path / "clean", sim), "--imu", sim["imu"], *COMMON,
+                   "--init-pos", sim["pos"])
+    assert clean.exit_code == 0 and clean.stderr == "", clean.output
+
+
+@pytest.mark.parametrize("command", ["ahrs", "pdr", "allan", "check", "align", "magcal"])
+def test_every_command_takes_a_log_as_its_argument(command, sim, tmp_path):
+    from tests.mcap_helpers import imu_msg, vector3_msg, write_log
+    from tests.rosbag_helpers import mcap_messages, write_ros1_bag
+
+    imu = np.loadtxt(sim["imu"], delimiter=",", skiprows=1)
+    mag = np.loadtxt(sim["mag"], delimiter=",", skiprows=1)
+    flu = np.array([1.0, -1.0, -1.0])                     # FRD -> FLU (REP-103)
+    mcap = write_log(tmp_path / "log.mcap", {
+        "/imu/data_raw": ("sensor_msgs/msg/Imu", [
+            (t, imu_msg(t, tuple(w * flu), tuple(f * flu)))
+            for t, w, f in zip(imu[:, 0], imu[:, 1:4], imu[:, 4:7])]),
+        "/imu/mag": ("geometry_msgs/msg/Vector3Stamped", [    # imu_tools: gauss
+            (t, vector3_msg(t, tuple(m * 1e-2 * flu))) for t, m in zip(mag[:, 0], mag[:, 1:4])])})
+    bag = write_ros1_bag(tmp_path / "log.bag", mcap_messages(mcap))
+    extra = {"ahrs": ["-o", tmp_path / "o", "--no-plots"],
+             "pdr": ["-o", tmp_path / "o"], "allan": ["-o", tmp_path / "spec.yaml"],
+             "check": [], "align": ["-o", tmp_path / "o"],
+             "magcal": ["-o", tmp_path / "cal.yaml", "--intensity", "49"]}[command]
+    common = () if command == "magcal" else (*COMMON, "--init-pos", sim["pos"])
+    r = invoke(command, bag, *extra, *common)
+    if command == "magcal":         # read from the bag; a body-worn walk is no calibration
+        assert r.exit_code == 2 and f"{bag} /imu/mag: the samples do not lie" in r.output
+        return
+    assert r.exit_code == 0 and r.stderr == "", r.output
+    if command == "ahrs":           # the gauss field, read as such, passes the field tests
+        record = json.loads((tmp_path / "o" / "ahrs.json").read_text())
+        assert record["inputs"]["mag"]["file"] == str(bag)
+        assert record["inputs"]["mag"]["samples"] == len(mag)
