@@ -377,7 +377,9 @@ def _comparison_blocks(comp: dict) -> list[tuple]:
                        f"({_span(*info['compared_span_s'])} s; the reference covers "
                        f"{_pct(info['overlap_fraction'])} of the trajectory's epochs), never "
                        "across a reference gap. Velocity and attitude errors are omitted: the "
-                       "reference has neither."))
+                       "reference has neither."
+                       + (f" {info['reference_fix']}." if info.get("reference_fix", "all epochs")
+                          != "all epochs" else "")))
         if gaps:
             b.append(("p", "Reference gaps [s]: " + ", ".join(
                 f"{_span(a, e)} ({_num(e - a, 1)} s)" for a, e in gaps[:20])

@@ -644,6 +644,8 @@ def error_stats(comp: Comparison) -> dict:
     return out
 
 
+#: Fix quality code of an RTK fixed solution (the data contract's ``fix``).
+RTK_FIXED = 4
 #: Why the velocity and attitude errors are missing against a positions-only reference.
 OMITTED_POSITIONS_ONLY = {
     "velocity": "the reference has positions only: no velocity errors",
@@ -680,7 +682,9 @@ def compare_positions(
     wider than :data:`GAP_FACTOR` median solution intervals) is left out, and nothing is
     interpolated across a gap of the reference since only its own epochs are compared.  With
     a lever arm the reference (the antenna's) is moved to the IMU through the solution's
-    attitude at that epoch, r_b = r_a - C_b_n l_ba_b (:func:`positions_at_imu`).  Velocity
+    attitude at that epoch, r_b = r_a - C_b_n l_ba_b (:func:`positions_at_imu`).  A reference
+    with a fix-quality column that has RTK fixed epochs among others is compared at its RTK
+    fixed epochs only (float and single epochs are metres off; they become gaps).  Velocity
     and attitude errors are omitted: ``dv_n`` and ``d_euler`` are None, ``stats["velocity"]``
     and ``stats["attitude"]`` None, the reason in ``stats["omitted"]``.
 
@@ -718,6 +722,17 @@ def compare_positions(
         raise DataError("the reference has fewer than two epochs", where)
     if len(trajectory) < 2:
         raise DataError("the trajectory has fewer than two epochs", trajectory.source)
+    fix_note = None
+    fix = getattr(reference, "fix", None)
+    if fix is not None and np.any(fix == RTK_FIXED) and not np.all(fix == RTK_FIXED):
+        keep = fix == RTK_FIXED                     # float and single epochs become gaps
+        fix_note = (f"RTK fixed epochs only: {int(keep.sum())} of {len(reference)} "
+                    "(the others are left out as gaps)")
+        if max_gap_s is None:                       # the gaps of the fixed epochs' own rate
+            max_gap_s = GAP_FACTOR * float(np.median(np.diff(reference.time)))
+        reference = reference.take(np.flatnonzero(keep))
+        if len(reference) < 2:
+            raise DataError("the reference has fewer than two RTK fixed epochs", where)
     rt = reference.time
     n_traj = len(trajectory)
     covered = overlap_index(trajectory.time, rt, max_gap_s)
@@ -764,6 +779,7 @@ def compare_positions(
         "interpolation": "solution at the reference epochs: Hermite position from the "
                          "solution velocity, rotation-vector attitude; never across a "
                          "reference gap",
+        "reference_fix": fix_note or "all epochs",
         "omitted": dict(OMITTED_POSITIONS_ONLY),
         "error_sign": "trajectory - reference",
     }
