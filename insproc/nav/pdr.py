@@ -15,6 +15,23 @@ Step detection (:func:`detect_steps`)
     previous step, and after ``a`` has fallen below ``-valley_threshold`` since that step
     (a peak-valley cycle per step, so that a double hump of one step is not two steps).
 
+Hand-held devices (:func:`gait_modes`, :func:`swing_steps`)
+    A phone in a swinging hand or a trouser pocket hangs on a limb that swings about the
+    shoulder or the hip once per stride: its specific force is dominated by the limb's
+    centripetal and tangential accelerations (the magnitude never falls below g, so the
+    peak-valley cycle of the trunk is not there) and its gyros by the swing, a near
+    sinusoidal rotation about one axis at half the step frequency.  The record is cut into
+    blocks of ``block_s``; in each, the principal axis of the low-passed angular rate over
+    +-``window_s / 2`` is the swing axis; a block is of the ``swing`` mode when the rate about
+    it has an rms above ``swing_rate`` [rad/s], carries most of the rotation
+    (``swing_share`` of the rate variance), changes sign at least twice a stride and the
+    device is never at rest for long (a foot-mounted IMU, whose swings also turn about one
+    axis, rests in every stride), else of the ``trunk`` mode.  In the swing mode a step is a
+    reversal of the limb: a zero crossing of the rate about the swing axis, after the rate
+    passed ``swing_hysteresis`` of its rms with the other sign (two steps per swing: the
+    limb is at its forward and its backward extreme at the heel strikes).  In the trunk mode
+    the peak detection above applies.
+
 Step features (:func:`step_features`)
     The step frequency ``f_k = 1 / (t_k - t_(k-1))`` (the first step of a bout takes the
     interval of the next one), the variance ``sigma_f^2`` of ``|f_ib_b|`` over the step, the
@@ -24,7 +41,10 @@ Step features (:func:`step_features`)
 Step length (:func:`step_lengths`; tutorial eq. 102)
     ``l_k = c_0 + c_f f_k + c_s sigma_f^2 + c_h |dh_k|``: a linear model in the step
     frequency, the specific-force variance and a slope term (the height change of the step),
-    with coefficients per motion type.  They are fitted per user by least squares from GNSS
+    with coefficients per motion type.  The variance term measures the trunk's bounce; in
+    the swing mode the variance is that of the limb's motion, so swing-mode steps take the
+    frequency and slope terms only (their row has ``sigma_f^2 = 0``): the walker's step
+    length as a function of the cadence holds for every way of carrying the device.  They are fitted per user by least squares from GNSS
     where available (:func:`fit_step_model`), with the prior coefficients as a weak
     regularisation; a fixed step length is the special case ``c_0 = l``.
 
@@ -63,6 +83,9 @@ __all__ = [
     "Steps",
     "Track",
     "detect_steps",
+    "gait_modes",
+    "swing_steps",
+    "GAIT_MODES",
     "step_features",
     "classify_steps",
     "step_lengths",
@@ -80,6 +103,12 @@ PRIOR_COEFFICIENTS = {"walking": (0.25, 0.25, 0.0, 0.0), "running": (0.3, 0.3, 0
                       "stairs": (0.3, 0.0, 0.0, 0.0)}
 #: 1-sigma of one step's random length variation, as a share of the length [-]
 RANDOM_STEP_SIGMA = 0.04
+#: the walking direction of the step-length fit: the GNSS course averaged over this [s]
+COURSE_SMOOTH_S = 2.0
+#: shortest rest of a foot-mounted IMU's stance in the gait-mode test [s]
+MIN_REST_S = 0.08
+#: gait modes of the step detector (module docstring)
+GAIT_MODES = ("trunk", "swing")
 #: 1-sigma of the prior coefficients (the regularisation of the fit)
 PRIOR_SIGMA = (0.5, 0.3, 0.01, 0.5)
 G0 = 9.80665
@@ -94,6 +123,10 @@ class DetectorSettings:
     min_interval_s : shortest step [s]; max_interval_s : longest step inside a bout [s];
     g : specific-force magnitude at rest [m/s^2] (None: the median of |f| while at rest, or
     of the whole record)
+    swing_rate : rms rate about the swing axis of a swing-mode block [rad/s];
+    swing_share : its share of the rate variance [-]; swing_hysteresis : share of the rms
+    the rate must pass between two reversals [-]; block_s, mode_window_s : mode blocks and
+    their analysis window [s]
     """
 
     cutoff_hz: float = 5.0
@@ -103,6 +136,11 @@ class DetectorSettings:
     min_interval_s: float = 0.25
     max_interval_s: float = 1.5
     g: float | None = None
+    swing_rate: float = 0.5
+    swing_share: float = 0.7
+    swing_hysteresis: float = 0.3
+    block_s: float = 1.0
+    mode_window_s: float = 3.0
 
 
 @dataclass(frozen=True)
@@ -159,11 +197,13 @@ class Steps:
     time [s] (the peak), index (IMU sample), frequency [Hz], sigma2_f [(m/s^2)^2],
     dh [m] (height change; 0 without a height source), bout (index of the walking bout),
     start [s] (start of the step: the previous step, or time - 1/frequency for the first of a
-    bout), kind (motion type), heading [rad], length [m], sigma_length [m]
+    bout), kind (motion type), heading [rad], length [m], sigma_length [m], mode (gait mode
+    of the detection: trunk | swing)
     """
 
     time: np.ndarray
     index: np.ndarray
+    mode: np.ndarray | None = None
     frequency: np.ndarray | None = None
     sigma2_f: np.ndarray | None = None
     dh: np.ndarray | None = None
@@ -259,8 +299,9 @@ def _peak_valley(a, n_win, n_min, th_peak, th_valley):  # pragma: no cover - com
 
 
 def detect_steps(time, f_ib_b, settings: DetectorSettings = DetectorSettings(),
-                 stationary=None) -> Steps:
-    """Steps from the specific-force magnitude by peak detection with a recognition window.
+                 stationary=None, omega_ib_b=None) -> Steps:
+    """Steps from the specific-force magnitude by peak detection with a recognition window,
+    and (with the gyros) from the reversals of a swinging limb (module docstring).
 
     Parameters
     ----------
@@ -271,11 +312,14 @@ def detect_steps(time, f_ib_b, settings: DetectorSettings = DetectorSettings(),
     settings : DetectorSettings
     stationary : (n,) bool, optional
         Rest flags; the reference magnitude g is the median of |f| over them when given.
+    omega_ib_b : (n, 3) array_like, optional
+        Angular rate, body [rad/s]: with it the gait mode of each block is found
+        (:func:`gait_modes`) and swing-mode blocks take the limb's reversals as steps.
 
     Returns
     -------
     Steps
-        ``time`` and ``index`` filled.
+        ``time``, ``index`` and ``mode`` filled.
     """
     t = np.asarray(time, dtype=float)
     f = np.asarray(f_ib_b, dtype=float)
@@ -293,7 +337,142 @@ def detect_steps(time, f_ib_b, settings: DetectorSettings = DetectorSettings(),
     idx = _peak_valley(a, max(1, int(round(settings.window_s / dt))),
                        max(1, int(round(settings.min_interval_s / dt))),
                        settings.peak_threshold, settings.valley_threshold)
-    return Steps(time=t[idx], index=idx)
+    mode = np.full(idx.size, "trunk", dtype=object)
+    if omega_ib_b is not None:
+        swing, rate, level = gait_modes(t, omega_ib_b, settings, stationary=stationary)
+        if np.any(swing):
+            sw = swing_steps(t, rate, swing, level, settings)
+            idx = np.concatenate([idx[~swing[idx]], sw])
+            mode = np.concatenate([np.full(idx.size - sw.size, "trunk", dtype=object),
+                                   np.full(sw.size, "swing", dtype=object)])
+            order = np.argsort(idx, kind="stable")
+            idx, mode = idx[order], mode[order]
+            # where the modes meet: no two steps closer than the shortest step
+            n_min = max(1, int(round(settings.min_interval_s / dt)))
+            keep = np.ones(idx.size, bool)
+            last = -n_min - 1
+            for k in range(idx.size):
+                if idx[k] - last < n_min:
+                    keep[k] = False
+                else:
+                    last = idx[k]
+            idx, mode = idx[keep], mode[keep]
+    return Steps(time=t[idx], index=idx, mode=mode)
+
+
+def gait_modes(time, omega_ib_b, settings: DetectorSettings = DetectorSettings(),
+               stationary=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Swing-mode flags per sample and the low-passed rate about the swing axis [rad/s].
+
+    Blocks of ``settings.block_s``: the principal axis of the rate (low-passed at 3 Hz,
+    mean removed) over ``mode_window_s`` around the block is its swing axis (its sign kept
+    from block to block); the block is of the swing mode when the rms about it exceeds
+    ``swing_rate``, it holds ``swing_share`` of the rate variance, the rate changes sign at
+    once in every 1.5 s of the window about a mean below half the rms (a turn does not
+    reverse) and the device does not come to rest twice in the window (a foot rests in
+    every stride: the ``stationary`` flags or a rate (low-passed at 10 Hz) below 0.1 rad/s for
+    MIN_REST_S; a limb
+    reverses in an instant).
+
+    Returns the flags (n,), the rate about the swing axis (n,) and the rms of the rate of
+    each sample's block (n,) [rad/s].
+    """
+    t = np.asarray(time, dtype=float)
+    w = np.asarray(omega_ib_b, dtype=float)
+    n = t.size
+    dt = float(np.median(np.diff(t)))
+    wl = np.column_stack([_lowpass(w[:, i], dt, 3.0) for i in range(3)])
+    still = np.zeros(n, bool) if stationary is None else np.asarray(stationary, bool)
+    w10 = np.column_stack([_lowpass(w[:, i], dt, 10.0) for i in range(3)])
+    rest = np.linalg.norm(w10, axis=1) < 0.1
+    nb = max(1, int(np.ceil((t[-1] - t[0]) / settings.block_s)))
+    edges = np.searchsorted(t, t[0] + np.arange(nb + 1) * settings.block_s)
+    edges[-1] = n
+    half = 0.5 * (settings.mode_window_s - settings.block_s)
+    n_rest = max(1, int(round(MIN_REST_S / dt)))
+    rate = np.zeros(n)
+    level = np.zeros(n)
+    swing = np.zeros(n, bool)
+    e_prev = None
+    for b in range(nb):
+        i0, i1 = edges[b], edges[b + 1]
+        if i1 <= i0:
+            continue
+        j0 = int(np.searchsorted(t, t[i0] - half))
+        j1 = int(np.searchsorted(t, t[i1 - 1] + half, side="right"))
+        x = wl[j0:j1]
+        if x.shape[0] < 10:
+            continue
+        C = np.cov(x.T)
+        lam, vec = np.linalg.eigh(C)
+        e = vec[:, 2]
+        if e_prev is not None and e @ e_prev < 0:
+            e = -e
+        e_prev = e
+        r = x @ e
+        rate[i0:i1] = wl[i0:i1] @ e
+        rms = float(np.sqrt(max(lam[2], 0.0)))
+        level[i0:i1] = rms
+        share = float(lam[2] / max(np.sum(lam), 1e-12))
+        crossings = int(np.count_nonzero(np.diff(np.signbit(r))))     # a turn does not cross
+        need = (t[j1 - 1] - t[j0]) / 1.5
+        # a foot rests in every stride: two or more rests in the window (a walk that starts
+        # or ends has one)
+        at_rest = _rest_runs(rest[j0:j1] | still[j0:j1], n_rest) >= 2
+        swing[i0:i1] = (rms > settings.swing_rate and share > settings.swing_share
+                        and crossings >= need and abs(float(np.mean(r))) < 0.5 * rms
+                        and not at_rest)
+    return swing, rate, level
+
+
+def _rest_runs(q: np.ndarray, n_min: int) -> int:
+    """Number of runs of True in q at least n_min samples long."""
+    d = np.diff(np.concatenate([[0], q.astype(np.int8), [0]]))
+    a, b = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    return int(np.count_nonzero(b - a >= n_min))
+
+
+def swing_steps(time, rate, swing, level, settings: DetectorSettings = DetectorSettings()) -> np.ndarray:
+    """Sample indices of the limb's reversals inside the swing-mode samples: zero crossings
+    of ``rate`` after it passed ``swing_hysteresis`` times ``level`` (the rms of the rate
+    around each sample, :func:`gait_modes`) with the sign before the crossing."""
+    t = np.asarray(time, dtype=float)
+    r = np.asarray(rate, dtype=float)
+    sw = np.asarray(swing, bool)
+    if not np.any(sw):
+        return np.zeros(0, np.int64)
+    dt = float(np.median(np.diff(t)))
+    h = settings.swing_hysteresis * np.asarray(level, dtype=float)
+    n_min = max(1, int(round(settings.min_interval_s / dt)))
+    return _reversals(r, sw, h, n_min)
+
+
+@numba.njit(cache=True)
+def _reversals(r, sw, h, n_min):  # pragma: no cover - compiled
+    """Zero crossings of r inside sw, each after |r| > h with the sign before it."""
+    n = r.shape[0]
+    out = np.empty(n, dtype=np.int64)
+    m = 0
+    armed = 0                      # +1: passed +h since the last crossing, -1: passed -h
+    last = -n_min - 1
+    for i in range(1, n):
+        if not sw[i]:
+            armed = 0
+            continue
+        down = r[i - 1] > 0.0 >= r[i]
+        up = r[i - 1] < 0.0 <= r[i]
+        if (down and armed == 1) or (up and armed == -1):
+            k = i if abs(r[i]) < abs(r[i - 1]) else i - 1
+            if k - last >= n_min:
+                out[m] = k
+                m += 1
+                last = k
+            armed = 0
+        if r[i] > h[i]:
+            armed = 1
+        elif r[i] < -h[i]:
+            armed = -1
+    return out[:m]
 
 
 def step_features(steps: Steps, time, f_ib_b, *, max_interval_s: float = 1.5,
@@ -358,14 +537,19 @@ def classify_steps(steps: Steps, settings: ClassifierSettings = ClassifierSettin
     if has_height:
         rate = np.abs(steps.dh) * f
         kind[rate > settings.stairs_rate] = "stairs"
+    if steps.mode is not None:          # a swinging limb's |f| is not the trunk's
+        sig = np.where(np.asarray(steps.mode).astype(str) == "swing", 0.0, sig)
     kind[(f > settings.run_frequency) | (sig > settings.run_sigma)] = "running"
     return replace(steps, kind=kind)
 
 
 def _design(steps: Steps) -> np.ndarray:
-    """Rows (1, f, sigma_f^2, |dh|) of the step-length model, (k, 4)."""
-    return np.column_stack([np.ones(len(steps)), steps.frequency, steps.sigma2_f,
-                            np.abs(steps.dh)])
+    """Rows (1, f, sigma_f^2, |dh|) of the step-length model, (k, 4); sigma_f^2 = 0 for the
+    steps of the swing mode (module docstring)."""
+    var = steps.sigma2_f
+    if steps.mode is not None:
+        var = np.where(np.asarray(steps.mode).astype(str) == "swing", 0.0, var)
+    return np.column_stack([np.ones(len(steps)), steps.frequency, var, np.abs(steps.dh)])
 
 
 def step_lengths(steps: Steps, model: StepModel) -> Steps:
@@ -406,8 +590,10 @@ def gnss_window_distances(steps: Steps, gnss_time, v_ea_n, *, window_s: float = 
     """Least-squares rows for the step-length fit from GNSS velocities.
 
     The record is cut into windows of ``window_s`` between GNSS epochs; inside each, the
-    distance walked along the steps' headings is the trapezoidal integral of the GNSS
-    velocity projected onto the heading, and the model's prediction is the sum of the step
+    distance walked is the trapezoidal integral of the GNSS velocity projected onto the
+    walking direction (the GNSS course averaged over ``COURSE_SMOOTH_S``: a hand-held
+    device's heading is not the walking direction, and the GNSS noise across it does not
+    lengthen the walk), and the model's prediction is the sum of the step
     lengths weighted by the share of each step inside the window (steps taken as uniform in
     speed).  Windows with a bout boundary, a change of motion type, a GNSS gap or a speed
     below ``min_speed`` are left out.
@@ -427,7 +613,12 @@ def gnss_window_distances(steps: Steps, gnss_time, v_ea_n, *, window_s: float = 
         return np.zeros((0, 4)), np.zeros(0), np.zeros(0), np.zeros(0, object), np.zeros(0, int)
     dtg = float(np.median(np.diff(tg)))
     per = max(2, int(round(window_s / dtg)))
-    psi_t = np.unwrap(steps.heading) + heading_offset
+    # the walking direction: the GNSS course over a stride or more (COURSE_SMOOTH_S), so that
+    # neither a device turning on its limb nor the heading source's errors shorten the walk
+    k_s = max(1, int(round(COURSE_SMOOTH_S / dtg)))
+    ker = np.ones(k_s) / k_s
+    v_s = np.column_stack([np.convolve(v[:, i], ker, mode="same") for i in (0, 1)])
+    u_g = v_s / np.maximum(np.linalg.norm(v_s, axis=1, keepdims=True), 1e-9)
     Xs = _design(steps)
     s0, s1 = steps.start, steps.time
     for i0 in range(0, tg.size - per, per):
@@ -445,8 +636,7 @@ def gnss_window_distances(steps: Steps, gnss_time, v_ea_n, *, window_s: float = 
         # the window must lie inside the bout: steps covering both of its ends
         if not (np.any((s0 <= ta) & (s1 >= ta)) and np.any((s0 <= tb) & (s1 >= tb))):
             continue
-        psi_g = np.interp(tg[seg], steps.time, psi_t)
-        along = v[seg, 0] * np.cos(psi_g) + v[seg, 1] * np.sin(psi_g)
+        along = v[seg, 0] * u_g[seg, 0] + v[seg, 1] * u_g[seg, 1]
         if np.mean(along) < min_speed:
             continue
         dist = float(np.trapezoid(along, tg[seg])) if hasattr(np, "trapezoid") else \

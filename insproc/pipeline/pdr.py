@@ -216,7 +216,7 @@ def run_pdr(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
                                window_s=config["pdr.window"],
                                min_interval_s=config["pdr.min_step_interval"],
                                max_interval_s=config["pdr.max_step_interval"])
-    steps = pdr.detect_steps(imu.time, f_b, det, stationary=still)
+    steps = pdr.detect_steps(imu.time, f_b, det, stationary=still, omega_ib_b=w_b)
     if len(steps) < 2:
         raise DataError(f"{len(steps)} step(s) found in the IMU log: nothing to dead-reckon",
                         source=imu.source,
