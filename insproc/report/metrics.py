@@ -170,8 +170,8 @@ def positions_at_imu(L_a: np.ndarray, lambda_a: np.ndarray, h_a: np.ndarray, C_b
     """Antenna positions moved to the IMU through an attitude: r_b = r_a - C_b_n l_ba_b.
 
     The inverse of the lever-arm relation r_a = r_b + C_b_n l_ba_b (Groves' tutorial
-    eqs. 84-90, book eqs. 14.110-14.115, as in the GNSS position measurement), applied in curvilinear form with the radii of curvature at the
-    antenna (Groves eq. 39).
+    eqs. 84-90, book eqs. 14.110-14.115, as in the GNSS position measurement), applied in
+    curvilinear form with the radii of curvature at the antenna (Groves eq. 39).
 
     Parameters
     ----------
