@@ -119,11 +119,32 @@ def _delimiter(line: str) -> str:
     return "whitespace"
 
 
-def _cells(line: str, delimiter: str) -> list[str]:
+def _cells(line: str, delimiter: str, merge_units: bool = False) -> list[str]:
+    """Cells of a line; with ``merge_units`` a whitespace-split ``(unit)`` or ``[unit]``
+    token is joined to the cell before it (``GPSTime [s]``)."""
     if delimiter == "whitespace":
-        return line.split()
+        cells = line.split()
+        if merge_units:
+            merged: list[str] = []
+            for c in cells:
+                if merged and c[:1] in "([" and c[-1:] in ")]":
+                    merged[-1] += " " + c
+                else:
+                    merged.append(c)
+            cells = merged
+        return cells
     sep = "\t" if delimiter == "tab" else delimiter
     return [c.strip().strip('"') for c in line.split(sep)]
+
+
+def _merged(line: str, delimiter: str) -> bool:
+    """True when whitespace splitting cuts unit tokens off the header's names."""
+    return delimiter == "whitespace" and \
+        len(_cells(line, delimiter, merge_units=True)) != len(_cells(line, delimiter))
+
+
+def _numeric_row(cells: list[str]) -> bool:
+    return bool(cells) and all(_is_number(c) for c in cells if c)
 
 
 def _is_number(text: str) -> bool:
@@ -134,8 +155,10 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def _recognise(cells: list[str], source: str, lineno: int) -> tuple[dict, list[str]] | None:
-    """The column map of a header of known names, or None when a field is not named."""
+def _recognise(cells: list[str], source: str, lineno: int,
+               strict: bool = True) -> tuple[dict, list[str]] | None:
+    """The column map of a header of known names, or None when a field is not named (or,
+    unless ``strict``, named twice: a line of a preamble)."""
     columns: dict[str, str] = {}
     units: dict[str, str] = {}
     matched: list[str] = []
@@ -144,6 +167,8 @@ def _recognise(cells: list[str], source: str, lineno: int) -> tuple[dict, list[s
         if not hits:
             return None
         if len(hits) > 1:
+            if not strict:
+                return None
             raise DataError(
                 f"the header names {field} twice ({', '.join(repr(c) for c, _ in hits)})",
                 source, lineno,
@@ -214,6 +239,20 @@ def reference_layout(path: str | os.PathLike[str],
     if all(n in names for n in _FULL[:4]):
         return ReferenceLayout("positions", "gnss", "canonical positions (time, lat, lon, height)")
     found = _recognise(cells, source, lineno)
+    first_data = next((j for j, (_, ln) in enumerate(body)
+                       if _numeric_row(_cells(ln, _delimiter(ln)))), len(body))
+    by_index = False
+    if found is None or _merged(header, delimiter):
+        # a preamble above the header (Inertial Explorer), or unit words split off by
+        # whitespace: the header closest above the first data row, its columns by index
+        for j in range(first_data - 1, -1, -1):
+            line = body[j][1]
+            delimiter = _delimiter(line)
+            cells = _cells(line, delimiter, merge_units=True)
+            candidate = _recognise(cells, source, body[j][0], strict=j == 0)
+            if candidate is not None:
+                found, lineno, by_index = candidate, body[j][0], True
+                break
     if found is None:
         shown = ", ".join(cells[:16]) + (", ..." if len(cells) > 16 else "")
         raise DataError(
@@ -223,15 +262,23 @@ def reference_layout(path: str | os.PathLike[str],
             hint=f"give the reference's column map as {REFERENCE_FORMAT_KEY} in the config "
                  "(report --config FILE), like gnss.format")
     cm, matched = found
-    if delimiter != ",":
-        cm["delimiter"] = delimiter
+    data_delimiter = _delimiter(body[first_data][1]) if first_data < len(body) else delimiter
+    if data_delimiter != ",":
+        cm["delimiter"] = data_delimiter
     if comment is not None:
         cm["comment"] = comment
-    # a units row under the header ("(s) (deg) (deg) (m)") is skipped
-    if len(body) > 1 and not any(_is_number(c) for c in _cells(body[1][1], delimiter) if c):
-        cm["skip_rows"] = 1
-    return ReferenceLayout("positions", "gnss", "recognised header (" + ", ".join(matched) + ")",
-                           cm)
+    if by_index:
+        cm["columns"] = {f: cells.index(c) for f, c in cm["columns"].items()}
+        cm["header"] = False
+        cm["skip_rows"] = first_data                 # preamble, header and units rows
+        where = f"line {lineno}, "
+    else:
+        skip = first_data - 1                        # a units row under the header
+        if skip > 0:
+            cm["skip_rows"] = skip
+        where = ""
+    return ReferenceLayout("positions", "gnss",
+                           f"recognised header ({where}" + ", ".join(matched) + ")", cm)
 
 
 def read_reference(path: str | os.PathLike[str],

@@ -155,3 +155,22 @@ def test_positions_only_refuses_a_reference_beside_the_trajectory():
     L, lam, h, _ = _drive(tr)
     with pytest.raises(DataError, match="do not overlap"):
         compare_positions(sol, GnssData(time=tr, L_a=L, lambda_a=lam, h_a=h))
+
+
+def test_inertial_explorer_export_with_a_preamble(tmp_path):
+    """A preamble of project lines, the header with its units split off by whitespace, a
+    units row, then the epochs: the columns by index from the header found above the data."""
+    t = np.arange(0.0, 10.0, 0.5)
+    L, lam, h, _ = _drive(t)
+    lines = ["Project:     drive-07", "Program:     Inertial Explorer Version 8.90",
+             "Source:      GNSS/INS Epochs (Smoothed TC Combined)", "",
+             "     GPSTime [sec]     Latitude [deg]    Longitude [deg]  H-Ell [m]  Q",
+             "        (sec)              (deg)              (deg)         (m)",]
+    lines += [f"{a:14.3f} {np.degrees(b):18.10f} {np.degrees(c):18.10f} {d:10.4f}  1"
+              for a, b, c, d in zip(t, L, lam, h)]
+    (tmp_path / "ie.txt").write_text("\n".join(lines) + "\n")
+    ref, layout = read_reference(tmp_path / "ie.txt")
+    assert layout.description.startswith("recognised header (line 5, ")
+    assert layout.column_map["columns"] == {"time": 0, "lat": 1, "lon": 2, "height": 3}
+    assert np.allclose(ref.time, t) and np.allclose(ref.h_a, h)
+    assert np.max(np.abs(ref.L_a - L)) < 1e-10
