@@ -627,7 +627,8 @@ def _figure_specs(traj, reference, comparison, outages, states, innovations, gns
 
     t0 = float(traj.time[0])
     specs = [("track", "Track map", "Local east/north of the solution from its first epoch"
-              + (", the reference dashed" if reference is not None else "")
+              + ((", the reference fixes dotted" if not hasattr(reference, "C_b_n")
+                  else ", the reference dashed") if reference is not None else "")
               + (", GNSS antenna fixes coloured by fix quality" if gnss is not None else "")
               + (", outage spans highlighted" if outages else "") + "; start and end marked.",
               _track_size(traj), lambda f: F.track_map_figure(f, traj, gnss, outages, reference)),
