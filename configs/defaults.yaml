@@ -105,6 +105,22 @@ alignment:
   fine: true
 init:
   # initial latitude, longitude [deg] and height [m]; default: first GNSS fix
+  # shortest rest levelled over: at the start of the log, else the first such quasi-static window within alignment.search of it (the run then starts there) [s]
+  min_static: 5.0
+  # a quasi-static window for the levelling is searched for this long from the start of the log [s]
+  search: 60.0
+  # lowest GNSS speed whose course over ground gives the heading [m/s] (its sigma: velocity sigma / speed, averaged over the stretch)
+  track_min_speed: 5.0
+  # GNSS track epochs averaged for the heading, from the first one [s]
+  track_window: 10.0
+  # largest heading change the gyros integrate over the averaged track stretch [deg]; a stretch that turns more is cut there, and one shorter than half alignment.track_window is passed over for the next; null: no limit
+  track_straightness: null
+  # in-motion levelling: the specific force (rotated by the gyros into the body frame of the alignment epoch) and the GNSS acceleration are averaged over this long [s]; at walking speed several strides, so that the gait's accelerations average out
+  level_window: 2.0
+  # how the body's x axis lies against the GNSS course: forward (along it on average: vehicles, a body-worn IMU, a hand-held device held in front, texting) or unknown (a device swinging in the hand or in a pocket: the course says nothing of its heading, which then comes from the magnetometer, the IMU messages' orientation or init.attitude)
+  course_heading: forward
+  # yaw 1-sigma of the orientation in the IMU messages (ROS sensor_msgs/Imu) where they declare no covariance [deg]
+  reported_sigma: 10.0
   position: null
   # initial velocity north, east, down [m/s]; default: GNSS velocity or 0
   velocity: null

@@ -39,7 +39,8 @@ from insproc.attitude import dcm_to_euler, euler_to_dcm
 from insproc.nav.mechanization import ned_kernel
 
 __all__ = ["level", "gyrocompass", "predict_gyrocompass_sigma", "predict_level_sigma",
-           "heading_from_track", "level_in_motion", "carry_heading_back", "CoarseAlignment",
+           "heading_from_track", "level_in_motion", "carry_heading_back", "body_rotations",
+           "circular_mean", "heading_from_courses", "CoarseAlignment",
            "coarse_align",
            "apply_mag_calibration", "levelled_field", "magnetic_heading", "field_intensity_and_dip",
            "check_mag_field", "predict_mag_heading_sigma", "MagHeading", "mag_heading_align"]
@@ -193,6 +194,66 @@ def carry_heading_back(dt: np.ndarray, alpha_ib_b: np.ndarray, upsilon_ib_b: np.
         yaw = float(np.angle(np.exp(1j * (yaw + shift))))
         res = np.angle(np.exp(1j * (d - shift)))
     return yaw, res
+
+
+def body_rotations(alpha_ib_b: np.ndarray) -> np.ndarray:
+    """Attitude of the body at each sample relative to the first, from the gyros alone.
+
+    ``D_k = C_{b_k}^{b_0} = prod_i C_{b_i+1}^{b_i}`` with each interval's ``C_b(+)_b(-)`` the
+    Rodrigues matrix of its attitude increment (Groves eq. 36): ``D_k v`` resolves a vector
+    measured in the body frame at sample k in the body frame at sample 0.  The Earth's and
+    the transport rate are neglected (below 0.005 deg/s), as are the gyro biases: over the
+    few seconds of an in-motion alignment window a consumer gyro's 200 deg/h turns it by
+    about 0.3 deg, which the caller's sigma includes.
+
+    Parameters
+    ----------
+    alpha_ib_b : (n, 3) array_like
+        Attitude increments of the n intervals [rad] (nav.increments).
+
+    Returns
+    -------
+    (n + 1, 3, 3) ndarray
+        ``D_0 = I``.
+    """
+    from insproc.attitude import orthonormalize, rotvec_to_dcm
+
+    step = rotvec_to_dcm(np.asarray(alpha_ib_b, dtype=float).reshape(-1, 3))
+    D = np.empty((step.shape[0] + 1, 3, 3))
+    D[0] = np.eye(3)
+    for k in range(step.shape[0]):
+        D[k + 1] = D[k] @ step[k]
+    return orthonormalize(D) if D.shape[0] > 1 else D
+
+
+def circular_mean(angles: np.ndarray, weights: np.ndarray | None = None) -> float:
+    """Mean direction [rad] of angles [rad] (the angle of the mean unit vector)."""
+    a = np.asarray(angles, dtype=float)
+    w = np.ones_like(a) if weights is None else np.asarray(weights, dtype=float)
+    return float(np.arctan2(np.sum(w * np.sin(a)), np.sum(w * np.cos(a))))
+
+
+def heading_from_courses(course: np.ndarray, psi_rel: np.ndarray,
+                         weights: np.ndarray | None = None) -> tuple[float, np.ndarray]:
+    """Heading at a reference epoch from GNSS courses over ground at later epochs.
+
+    Each course ``chi_i`` at ``t_i``, less the heading change ``psi_rel_i`` that the gyros
+    integrate from the reference epoch to ``t_i``, says the heading at the reference epoch
+    (for a body whose x axis moves along the course on average: a land vehicle without
+    sideslip, a walker's trunk).  Their weighted circular mean is the heading; at walking
+    speed the course of each epoch is noisy (course sigma = velocity sigma / speed) and
+    swings with the gait's lateral sway, both of which average out over the stretch.
+
+    Returns
+    -------
+    yaw : float
+        [rad]
+    residuals : ndarray
+        ``chi_i - psi_rel_i - yaw`` wrapped to (-pi, pi] [rad].
+    """
+    d = np.angle(np.exp(1j * (np.asarray(course, dtype=float) - np.asarray(psi_rel, dtype=float))))
+    yaw = circular_mean(d, weights)
+    return yaw, np.angle(np.exp(1j * (d - yaw)))
 
 
 @dataclass

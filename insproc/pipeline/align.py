@@ -1,14 +1,28 @@
 """Initial alignment of a run: which methods apply to this log, in which order.
 
+The thresholds are the ``alignment.*`` keys (:class:`AlignLimits`), which the platform
+presets set: a car levels over 5 s at rest and takes the course above 5 m/s as its heading;
+a walker, a rover or a robot levels over 1-2 s (or over a quasi-static window found within
+``alignment.search`` of the start; the run then starts there) and takes the course at
+walking speed, its sigma the velocity sigma over the speed, averaged over a straight
+stretch (``alignment.track_straightness``) and carried back through the gyros.
+
 Stationary window at the start of the log (the stationary detector), levelling over it,
 gyrocompassing when the IMU's gyros are good enough at this latitude (else the reason is
 recorded), then, with a magnetometer log, the magnetic heading over the same window
 (Groves 2015 eqs. 62-63), and otherwise the heading from the GNSS track: the course of the
 GNSS velocities above a speed threshold (for a land vehicle without sideslip the heading),
 carried back to the start of the log by the attitude the gyros integrate from the levelled
-start, so that the run still starts at rest and uses the stationary period.  A log that does
-not start at rest is aligned in motion: heading from the first track epoch, roll and pitch
-from the specific force less the acceleration the GNSS velocities show; the run starts there.
+start, so that the run still starts at rest and uses the stationary period.  With wheel
+odometry the course is taken only where the odometry's forward speed agrees with the GNSS
+speed (reversed where it drives backwards); with ``alignment.course_heading: unknown`` (a
+hand-held device swinging or in a pocket) not at all.  Last, the orientation that the IMU
+messages carry (``ImuData.euler_reported``, a ROS driver's), with its covariance.  A log that
+does not start at rest is aligned in motion (:func:`_align_in_motion`): the samples of a few
+seconds resolved in the body frame of the alignment epoch by the gyros, roll and pitch from
+their specific force less the acceleration the GNSS velocities show, the heading from the
+courses of a straight stretch (else the magnetometer, else the messages' orientation); the
+run starts there.
 
 Magnetic heading
     The samples of the stationary window are calibrated with ``mag.hard_iron`` and
@@ -38,6 +52,8 @@ No heading
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from insproc import geomagnetic
@@ -50,17 +66,10 @@ from insproc.timeseries import GnssData, ImuData, MagData
 __all__ = ["align", "stationary_samples", "declination_for", "no_heading_line", "heading_refusal",
            "alignment_findings"]
 
-MIN_STATIC_S = 5.0
-#: Lowest GNSS speed whose course is taken as the heading [m/s].
-TRACK_MIN_SPEED = 5.0
-#: Track epochs used after the first one, for the heading carried back to the start [s].
-TRACK_WINDOW_S = 10.0
 #: Longest time a track heading is carried back to a stationary start by the gyros [s].
 MAX_CARRY_S = 600.0
 #: Heading sigma for the vehicle's sideslip and the IMU's mounting about the vertical [rad].
 TRACK_SIDESLIP_SIGMA = np.radians(1.0)
-#: GNSS epochs spanned by the in-motion levelling (centred on the track epoch) [s].
-MOTION_LEVEL_WINDOW_S = 2.0
 #: Roll/pitch sigma for body motion inside the in-motion levelling window [rad].
 MOTION_TILT_SIGMA = np.radians(0.5)
 #: Blocks in which the direction of the specific force is tested over the stationary start [s].
@@ -82,6 +91,46 @@ FIELD_CHECK_YEAR = 2027.5
 DECLINATION_SIGMA_DEFAULT = np.radians(0.5)
 #: Assumed declination 1-sigma of a WMM extrapolated outside its life span [rad].
 DECLINATION_SIGMA_EXTRAPOLATED = np.radians(1.0)
+#: Share of the forward speed the wheel odometry must show of the GNSS speed for the course
+#: to be taken along the body's x axis (less: the wheels slip, or the platform moves sideways).
+ODOMETRY_AGREEMENT = 0.5
+#: Period over which the residuals of a walker's courses are correlated (its gait's sway) [s].
+TRACK_CORRELATION_S = 1.0
+#: What the orientation of the IMU messages lacked, when the reader gives the field.
+REPORTED_LACK = ("heading from the IMU messages' orientation not possible: none at the "
+                 "alignment epoch (NaN)")
+
+
+@dataclass(frozen=True)
+class AlignLimits:
+    """The alignment thresholds of a run (``alignment.*`` keys; SI).
+
+    The platform presets carry them: a car levels over 5 s at rest and takes its heading
+    from the course above 5 m/s; a walker, a rover or a robot over 1-2 s (or a quasi-static
+    window found later) and from the course at walking speed, averaged over a straight
+    stretch.
+    """
+
+    min_static: float = 5.0
+    search: float = 60.0
+    track_min_speed: float = 5.0
+    track_window: float = 10.0
+    track_straightness: float | None = None
+    level_window: float = 2.0
+    course_forward: bool = True
+    reported_sigma: float = float(np.radians(10.0))
+
+    @classmethod
+    def from_config(cls, config: RunConfig) -> "AlignLimits":
+        return cls(min_static=float(config["alignment.min_static"]),
+                   search=float(config["alignment.search"]),
+                   track_min_speed=float(config["alignment.track_min_speed"]),
+                   track_window=float(config["alignment.track_window"]),
+                   track_straightness=None if config["alignment.track_straightness"] is None
+                   else float(config["alignment.track_straightness"]),
+                   level_window=float(config["alignment.level_window"]),
+                   course_forward=config["alignment.course_heading"] == "forward",
+                   reported_sigma=float(config["alignment.reported_sigma"]))
 
 
 def stationary_samples(config: RunConfig, imu: ImuData, gnss: GnssData | None = None, *,
@@ -184,12 +233,15 @@ def declination_for(config: RunConfig, L_b: float, lambda_b: float | None,
 
 def _mag_heading(config: RunConfig, imu: ImuData, gnss: GnssData | None, mag: MagData,
                  window: tuple[float, float], roll: float, pitch: float, tilt_sigma: float,
-                 L_b: float) -> tuple[dict, MagHeading | None, list[str]]:
-    """Magnetic heading over the stationary window: (record entries, MagHeading or None, notes)."""
+                 L_b: float, m_b: np.ndarray | None = None) -> tuple[dict, MagHeading | None, list[str]]:
+    """Magnetic heading over the stationary window: (record entries, MagHeading or None, notes).
+
+    ``m_b``: the samples to use instead of those inside the window (in motion: resolved in
+    the body frame of the alignment epoch)."""
     notes: list[str] = []
     rec: dict = {}
-    sel = (mag.time >= window[0]) & (mag.time <= window[1])
-    n = int(np.count_nonzero(sel))
+    samples = mag.m_b[(mag.time >= window[0]) & (mag.time <= window[1])] if m_b is None else m_b
+    n = int(samples.shape[0])
     rec["mag_samples"] = n
     if n < MIN_MAG_SAMPLES:
         notes.append(f"magnetic heading not possible: {n} magnetometer samples in the stationary "
@@ -218,7 +270,7 @@ def _mag_heading(config: RunConfig, imu: ImuData, gnss: GnssData | None, mag: Ma
     parts = [name for name, v in (("hard iron", hard), ("soft iron", soft)) if v is not None]
     rec["mag_calibration"] = (" + ".join(parts) + " (mag.hard_iron, mag.soft_iron)") if parts else \
         "none configured (mag.hard_iron, mag.soft_iron)"
-    res = mag_heading_align(mag.m_b[sel], roll, pitch, declination=D,
+    res = mag_heading_align(samples, roll, pitch, declination=D,
                             model_intensity=wmm.intensity, model_inclination=wmm.inclination,
                             tilt_sigma=tilt_sigma, declination_sigma=sigma_D,
                             hard_iron=None if hard is None else np.asarray(hard),
@@ -298,23 +350,118 @@ def _trim_static(imu: ImuData, f_b: np.ndarray, k: int,
     return k, notes
 
 
-def _track_epochs(gnss: GnssData | None, imu: ImuData) -> tuple[np.ndarray, np.ndarray] | None:
-    """Indices into ``gnss`` and speeds of the track epochs used for the heading.
+@dataclass
+class _Track:
+    """The GNSS track stretch whose courses give the heading."""
 
-    The first GNSS velocity inside the IMU record at or above TRACK_MIN_SPEED and the ones
-    after it within TRACK_WINDOW_S that are also above it.  None when there is none.
+    idx: np.ndarray          # indices into the GNSS log
+    speed: np.ndarray        # horizontal speeds [m/s]
+    course: np.ndarray       # course of the body's x axis [rad] (reversed where it drove backwards)
+    notes: list
+
+
+def _heading_change(imu: ImuData, f_b: np.ndarray, w_b: np.ndarray, search: float,
+                    rate_bias: float = 0.0):
+    """Heading change the gyros integrate from the start of the log, as a function of time.
+
+    The angular rate about the body's down direction (the mean specific force over the
+    first ``search`` seconds points up, ``d_b = -f/|f|``), less ``rate_bias`` [rad/s],
+    integrated by trapezoids.  For the straightness test of a track stretch only: a tilted
+    or swaying body makes it approximate, not the attitude of the alignment itself.
     """
+    n = max(2, int(np.searchsorted(imu.time, imu.time[0] + max(search, 1.0))))
+    f_mean = np.mean(f_b[:n], axis=0)
+    d_b = -f_mean / max(float(np.linalg.norm(f_mean)), 1e-9)
+    rate = w_b @ d_b - rate_bias
+    psi = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(imu.time))])
+    return lambda t: np.interp(t, imu.time, psi)
+
+
+def _odometry_direction(odometry, gnss: GnssData, idx: np.ndarray,
+                        speed: np.ndarray) -> tuple[np.ndarray, np.ndarray, str] | None:
+    """Forward speeds of the wheel odometry at the track epochs, where they agree with the GNSS.
+
+    Returns (kept indices into ``idx``, the sign of the forward speed there, a method line),
+    None when the odometry covers none of the epochs.
+    """
+    v_x = odometry.v_b[:, 0]
+    ok = np.isfinite(v_x)
+    if np.count_nonzero(ok) < 2:
+        return None
+    t_o, v_o = odometry.time[ok], v_x[ok]
+    t = gnss.time[idx]
+    inside = (t >= t_o[0]) & (t <= t_o[-1])
+    if not inside.any():
+        return None
+    v_at = np.interp(t, t_o, v_o)
+    agree = inside & (np.abs(v_at) >= ODOMETRY_AGREEMENT * speed)
+    keep = np.flatnonzero(agree)
+    if keep.size == 0:
+        return keep, np.zeros(0), ""
+    sign = np.sign(v_at[keep])
+    back = int(np.count_nonzero(sign < 0))
+    line = (f"the wheel odometry's forward speed ({np.mean(np.abs(v_at[keep])):.2f} m/s against the "
+            f"GNSS speed {np.mean(speed[keep]):.2f} m/s) puts the body's x axis along the course"
+            + (f", reversed at {back} epochs driven backwards" if back else ""))
+    return keep, sign, line
+
+
+def _track_epochs(gnss: GnssData | None, imu: ImuData, lim: AlignLimits | None = None,
+                  heading_change=None, odometry=None) -> _Track | None:
+    """The GNSS track stretch whose courses give the heading; None when there is none.
+
+    The first GNSS velocity inside the IMU record at or above ``alignment.track_min_speed``
+    and the ones after it within ``alignment.track_window`` that are also above it.  With
+    ``alignment.track_straightness`` the stretch ends where the heading the gyros integrate
+    (``heading_change``) has turned more than that from its first epoch, or at a gap of the
+    GNSS; a stretch shorter than half the window is passed over for the next.  With wheel
+    odometry the course is that of the body's x axis only where the odometry's forward
+    speed agrees with the GNSS speed; where it is negative the course is reversed.
+    """
+    lim = lim or AlignLimits()
     if gnss is None or gnss.v_ea_n is None or not len(gnss):
         return None
     v = gnss.v_ea_n
     speed = np.hypot(v[:, 0], v[:, 1])
-    ok = np.isfinite(speed) & (speed >= TRACK_MIN_SPEED) & (gnss.time > imu.time[0]) & \
-        (gnss.time < imu.time[-1])
-    idx = np.flatnonzero(ok)
-    if idx.size == 0:
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(speed) & (speed >= lim.track_min_speed) & (gnss.time > imu.time[0]) & \
+            (gnss.time < imu.time[-1])
+    cand = np.flatnonzero(ok)
+    if cand.size == 0:
         return None
-    idx = idx[gnss.time[idx] <= gnss.time[idx[0]] + TRACK_WINDOW_S]
-    return idx, speed[idx]
+    tg = gnss.time
+    if lim.track_straightness is None or heading_change is None:
+        idx = cand[tg[cand] <= tg[cand[0]] + lim.track_window]
+    else:
+        psi = heading_change(tg)
+        dt_g = float(np.median(np.diff(tg))) if len(gnss) > 1 else 1.0
+        idx = None
+        s = 0
+        while s < cand.size:
+            sel = [cand[s]]
+            for nxt in cand[s + 1:]:
+                if tg[nxt] - tg[sel[-1]] > 2.5 * dt_g or tg[nxt] > tg[cand[s]] + lim.track_window \
+                        or abs(psi[nxt] - psi[cand[s]]) > lim.track_straightness:
+                    break
+                sel.append(nxt)
+            if tg[sel[-1]] - tg[cand[s]] >= 0.5 * lim.track_window:
+                idx = np.asarray(sel)
+                break
+            s += max(1, len(sel) // 2)
+        if idx is None:
+            return None
+    course = np.arctan2(v[idx, 1], v[idx, 0])
+    notes: list[str] = []
+    if odometry is not None and len(odometry):
+        found = _odometry_direction(odometry, gnss, idx, speed[idx])
+        if found is not None:
+            keep, sign, line = found
+            if keep.size == 0:
+                return None
+            idx, course = idx[keep], np.where(sign < 0, course + np.pi, course)[keep]
+            course = np.angle(np.exp(1j * course))
+            notes.append(line)
+    return _Track(idx=idx, speed=speed[idx], course=course, notes=notes)
 
 
 def _velocity_sigma(gnss: GnssData, idx: np.ndarray) -> np.ndarray:
@@ -325,9 +472,20 @@ def _velocity_sigma(gnss: GnssData, idx: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(sv), sv, 0.1)
 
 
+def _course_sigma(gnss: GnssData, track: _Track, residuals: np.ndarray) -> tuple[float, float]:
+    """1-sigma of the mean course over the stretch [rad]: (velocity noise across the speed,
+    averaged over the epochs; the spread of the residuals over the independent periods)."""
+    n = track.idx.size
+    s_track = float(np.sqrt(np.mean((_velocity_sigma(gnss, track.idx) / track.speed) ** 2) / n))
+    span = float(gnss.time[track.idx[-1]] - gnss.time[track.idx[0]])
+    n_eff = max(1.0, min(float(n), span / TRACK_CORRELATION_S + 1.0))
+    s_spread = float(np.std(residuals) / np.sqrt(n_eff)) if n > 1 else 0.0
+    return s_track, s_spread
+
+
 def _track_heading_at_start(config: RunConfig, imu: ImuData, gnss: GnssData, spec, L_b: float,
-                            roll: float, pitch: float, static: slice, idx: np.ndarray,
-                            speed: np.ndarray) -> tuple[float, float, str, list[str]]:
+                            roll: float, pitch: float, static: slice,
+                            track: _Track, lim: AlignLimits) -> tuple[float, float, str, list[str]]:
     """Heading at the start of the log from the GNSS track, carried back by the gyros.
 
     Returns yaw [rad], its predicted 1-sigma [rad], the method line and notes.  The sigma
@@ -339,8 +497,7 @@ def _track_heading_at_start(config: RunConfig, imu: ImuData, gnss: GnssData, spe
     from insproc.nav.alignment import carry_heading_back
     from insproc.nav.increments import compute_increments
 
-    v = gnss.v_ea_n[idx]
-    course = np.arctan2(v[:, 1], v[:, 0])
+    idx = track.idx
     t_track = gnss.time[idx]
     last = int(np.searchsorted(imu.time, t_track[-1])) + 2
     piece = imu.take(slice(0, min(last, len(imu))))
@@ -349,7 +506,7 @@ def _track_heading_at_start(config: RunConfig, imu: ImuData, gnss: GnssData, spe
     pos = _wmm_position(config, imu, gnss)
     lam, h = pos if pos is not None else (0.0, 0.0)
     yaw, res = carry_heading_back(inc.dt, inc.alpha_ib_b, inc.upsilon_ib_b, piece.time, roll,
-                                  pitch, L_b, lam, h, w_b[static], t_track, course)
+                                  pitch, L_b, lam, h, w_b[static], t_track, track.course)
     T_static = float(imu.time[static.stop - 1] - imu.time[0])
     carried = float(np.mean(t_track) - imu.time[0])
     # angle turned: |heading change| summed over blocks of about a second (noise averages out)
@@ -357,70 +514,219 @@ def _track_heading_at_start(config: RunConfig, imu: ImuData, gnss: GnssData, spe
     per_s = max(1, int(round(1.0 / max(float(np.median(inc.dt)), 1e-6))))
     edges = np.arange(0, dpsi.size, per_s)
     turned = float(np.sum(np.abs(np.add.reduceat(dpsi, edges)))) if dpsi.size else 0.0
-    s_track = float(np.sqrt(np.mean((_velocity_sigma(gnss, idx) / speed) ** 2) / idx.size))
-    s_spread = float(np.std(res) / np.sqrt(idx.size)) if idx.size > 1 else 0.0
+    s_track, s_spread = _course_sigma(gnss, track, res)
     s_bias = float(np.sqrt(np.max(spec.gyro_noise_psd) / max(T_static, 1e-3))) * carried
     s_scale = float(np.max(spec.gyro_scale_sd)) * turned
     sigma = float(np.sqrt(s_track**2 + s_spread**2 + TRACK_SIDESLIP_SIGMA**2 + s_bias**2 + s_scale**2))
     method = (f"heading from the GNSS track ({idx.size} epochs from t = {t_track[0]:.3f} s), "
               f"carried back {carried:.1f} s to the start by the gyros")
-    notes = [f"track heading: the course of the GNSS velocities at or above {TRACK_MIN_SPEED:g} m/s "
-             f"over {t_track[-1] - t_track[0]:.1f} s, each carried back to the start by the "
-             f"attitude integrated from the levelled start (gyro biases as measured at rest); "
-             f"spread {np.degrees(np.std(res)):.2f} deg; sigma parts [deg]: track "
-             f"{np.degrees(s_track):.2f}, sideslip/mounting {np.degrees(TRACK_SIDESLIP_SIGMA):.2f}, "
-             f"gyro bias over {carried:.0f} s {np.degrees(s_bias):.2f}, gyro scale factor over "
-             f"{np.degrees(turned):.0f} deg turned {np.degrees(s_scale):.2f}"]
+    notes = [f"track heading: the course of the GNSS velocities at or above "
+             f"{lim.track_min_speed:g} m/s over {t_track[-1] - t_track[0]:.1f} s, each carried back "
+             f"to the start by the attitude integrated from the levelled start (gyro biases as "
+             f"measured at rest); spread {np.degrees(np.std(res)):.2f} deg; sigma parts [deg]: "
+             f"track {np.degrees(s_track):.2f}, spread {np.degrees(s_spread):.2f}, sideslip/mounting "
+             f"{np.degrees(TRACK_SIDESLIP_SIGMA):.2f}, gyro bias over {carried:.0f} s "
+             f"{np.degrees(s_bias):.2f}, gyro scale factor over {np.degrees(turned):.0f} deg turned "
+             f"{np.degrees(s_scale):.2f}"] + list(track.notes)
     return yaw, sigma, method, notes
 
 
-def _align_in_motion(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: float,
-                     f_b: np.ndarray, why: str) -> dict:
-    """In-motion alignment of a log that does not start at rest (a land vehicle driving).
+def _reported_heading(imu: ImuData, t0: float, t1: float,
+                      lim: AlignLimits) -> tuple[float, float, str] | None:
+    """Yaw of the orientation the IMU messages carry (a ROS driver's filter), averaged over
+    [t0, t1] (the nearest sample when none is inside): (yaw, 1-sigma, method line) or None.
 
-    Heading from the GNSS track at the first epoch above TRACK_MIN_SPEED; roll and pitch from
-    the specific force over MOTION_LEVEL_WINDOW_S around it less the acceleration that the
-    GNSS velocities show (nav.alignment.level_in_motion).  The run starts at that epoch.
+    The sigma is the messages' own (their covariance) where they declare one, else
+    ``alignment.reported_sigma``."""
+    euler = getattr(imu, "euler_reported", None)
+    if euler is None:
+        return None
+    yaw = np.asarray(euler, dtype=float)[:, 2]
+    sel = np.flatnonzero((imu.time >= t0) & (imu.time <= t1) & np.isfinite(yaw))
+    if sel.size == 0:
+        finite = np.flatnonzero(np.isfinite(yaw))
+        if finite.size == 0:
+            return None
+        sel = finite[[int(np.argmin(np.abs(imu.time[finite] - t0)))]]
+        if abs(imu.time[sel[0]] - t0) > 1.0:
+            return None
+    from insproc.nav.alignment import circular_mean
+
+    psi = circular_mean(yaw[sel])
+    sig = getattr(imu, "sigma_euler_reported", None)
+    s = np.asarray(sig, dtype=float)[sel, 2] if sig is not None else np.full(sel.size, np.nan)
+    declared = np.isfinite(s) & (s > 0)
+    sigma = float(np.sqrt(np.mean(s[declared] ** 2))) if declared.any() else lim.reported_sigma
+    line = (f"heading from the orientation in the IMU messages ({sel.size} samples at "
+            f"{imu.time[sel[0]]:.3f} s; sigma {np.degrees(sigma):.2g} deg "
+            + ("as the messages declare it)" if declared.any() else
+               "(alignment.reported_sigma: the messages declare no covariance)"))
+    return psi, sigma, line
+
+
+def _align_in_motion(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: float,
+                     f_b: np.ndarray, w_b: np.ndarray, why: str, lim: AlignLimits,
+                     mag: MagData | None = None, odometry=None,
+                     require_heading: bool = True) -> dict:
+    """In-motion alignment of a log that does not start at rest (a vehicle driving, a walker).
+
+    The alignment epoch t_j is the first epoch of the GNSS track stretch (or, when the
+    course cannot give the heading, the first GNSS velocity of the log).  The gyros give the
+    body's attitude over the following seconds relative to that at t_j (D(t),
+    nav.alignment.body_rotations), so that samples taken while the body turns, sways or
+    swings are all resolved in the body frame at t_j:
+
+    - roll and pitch (Groves 2015 eq. 58 with the vehicle's acceleration removed,
+      nav.alignment.level_in_motion) from the mean of ``D(t) f_ib_b(t)`` over
+      ``alignment.level_window`` less the mean GNSS acceleration over the same epochs (at
+      walking speed several strides: the gait's accelerations average out);
+    - the heading at t_j from the courses of the stretch less the heading change D(t) shows
+      (nav.alignment.heading_from_courses), else from the magnetometer samples rotated into
+      the body frame at t_j (eqs. 62-63), else from the IMU messages' orientation.
+
+    The run starts at t_j.
     """
     from insproc import earth
-    from insproc.nav.alignment import level_in_motion
+    from insproc.attitude import dcm_to_euler, euler_to_dcm
+    from insproc.nav.alignment import (CoarseAlignment, body_rotations, heading_from_courses,
+                                       level, level_in_motion)
+    from insproc.nav.increments import compute_increments
 
-    track = _track_epochs(gnss, imu)
-    if track is None:
+    if gnss is None or gnss.v_ea_n is None or not len(gnss):
         raise AlignmentError(
-            f"{why}, and there is no GNSS velocity at or above {TRACK_MIN_SPEED:g} m/s for an "
-            "in-motion alignment", source=imu.source,
-            hint="give init.attitude, or start the log with the vehicle still")
-    j = int(track[0][0])
+            f"{why}, and there is no GNSS velocity for an in-motion alignment "
+            + ("(no GNSS log: gnss.file)" if gnss is None or not len(gnss) else
+               "(the GNSS log has no velocities)"),
+            source=imu.source, hint="give init.attitude, or start the log with the platform still")
+    heading_change = _heading_change(imu, f_b, w_b, lim.search)
+    refusals: dict[str, str] = {"gyrocompassing": f"gyrocompassing not possible: {why}"}
+    track = None
+    if lim.course_forward or odometry is not None:
+        track = _track_epochs(gnss, imu, lim, heading_change, odometry)
+        if track is None:
+            refusals["gnss_track"] = _no_track_reason(gnss, imu, lim, odometry)
+    else:
+        refusals["gnss_track"] = ("heading from the GNSS track not possible: the body's x axis "
+                                  "is not along the course (alignment.course_heading: unknown)")
     v, tg = gnss.v_ea_n, gnss.time
+    if track is not None:
+        j = int(track.idx[0])
+    else:
+        fin = np.flatnonzero(np.all(np.isfinite(v), axis=1) & (tg >= imu.time[0]) &
+                             (tg < imu.time[-1] - lim.level_window))
+        if fin.size == 0:
+            raise AlignmentError(f"{why}, and no GNSS velocities inside the IMU log for an "
+                                 "in-motion levelling", source=gnss.source, hint="give init.attitude")
+        j = int(fin[0])
     t_j = float(tg[j])
-    yaw = float(np.arctan2(v[j, 1], v[j, 0]))
-    a, b = max(j - 1, 0), min(j + 1, len(gnss) - 1)
-    while a > 0 and tg[j] - tg[a] < 0.5 * MOTION_LEVEL_WINDOW_S:
-        a -= 1
-    while b < len(gnss) - 1 and tg[b] - tg[j] < 0.5 * MOTION_LEVEL_WINDOW_S:
+    b = j
+    while b < len(gnss) - 1 and tg[b] - tg[j] < lim.level_window:
         b += 1
-    if b == a or not np.all(np.isfinite(v[[a, b]])):
-        raise AlignmentError("in-motion alignment needs two GNSS velocities around "
+    if b == j or not np.all(np.isfinite(v[[j, b]])):
+        raise AlignmentError("in-motion alignment needs two GNSS velocities after "
                              f"t = {t_j:.3f} s", source=gnss.source, hint="give init.attitude")
-    a_n = (v[b] - v[a]) / (tg[b] - tg[a])
-    sel = (imu.time >= tg[a]) & (imu.time <= tg[b])
-    if np.count_nonzero(sel) < 2:
-        raise AlignmentError(f"no IMU samples between the GNSS epochs {tg[a]:.3f} and {tg[b]:.3f} s",
+    t_end = float(tg[b]) if track is None else max(float(tg[b]), float(tg[track.idx[-1]]))
+    i0 = int(np.searchsorted(imu.time, t_j, side="left"))
+    i1 = min(len(imu), int(np.searchsorted(imu.time, t_end, side="right")) + 1)
+    if i1 - i0 < 3:
+        raise AlignmentError(f"no IMU samples between the GNSS epochs {t_j:.3f} and {t_end:.3f} s",
                              source=imu.source, hint="give init.attitude")
+    piece = imu.take(slice(i0, i1))
+    D = body_rotations(compute_increments(piece, coning_sculling=config.coning_sculling).alpha_ib_b)
+    f_p = f_b[i0:i1]
+    lev = (piece.time >= tg[j]) & (piece.time <= tg[b])
+    f_j = np.mean(np.einsum("nij,nj->ni", D[lev], f_p[lev]), axis=0)
+    a_n = (v[b] - v[j]) / (tg[b] - tg[j])
     g = float(earth.gravity_ned(L_b, float(gnss.h_a[j]))[2])
-    roll, pitch = level_in_motion(np.mean(f_b[sel], axis=0), a_n, yaw, g)
-    sv = _velocity_sigma(gnss, np.array([a, b]))
-    s_acc = float(np.hypot(*sv) / (tg[b] - tg[a]))
+
+    def nearest(t):
+        return np.clip(np.searchsorted(piece.time, t), 0, len(piece) - 1)
+
+    def rel_yaw(t, roll, pitch):
+        C = euler_to_dcm(np.array([roll, pitch, 0.0])) @ D[nearest(t)]
+        return dcm_to_euler(C)[:, 2]
+
+    roll, pitch = level(f_j)
+    notes = [why + ": aligned in motion"] + ([] if track is None else list(track.notes))
+    method_heading = None
+    yaw = sigma_yaw = None
+    mag_rec: dict = {}
+    t_win = (float(tg[j]), float(tg[b]))
+    spread = 0.0
+    if track is not None:
+        t_tr = tg[track.idx]
+        for _ in range(2):
+            yaw, res = heading_from_courses(track.course, rel_yaw(t_tr, roll, pitch))
+            roll, pitch = level_in_motion(f_j, a_n, yaw, g, pitch_hint=pitch)
+        s_track, s_spread = _course_sigma(gnss, track, res)
+        held = float(np.mean(t_tr - t_j))
+        s_bias = float(np.max(spec.gyro_bias_sd)) * held
+        turned = float(np.max(np.abs(rel_yaw(t_tr, roll, pitch)))) if t_tr.size else 0.0
+        s_scale = float(np.max(spec.gyro_scale_sd)) * turned
+        sigma_yaw = float(np.sqrt(s_track**2 + s_spread**2 + TRACK_SIDESLIP_SIGMA**2 + s_bias**2
+                                  + s_scale**2))
+        spread = float(np.std(res))
+        method_heading = (f"heading from the GNSS track at t = {t_j:.3f} s ({track.idx.size} epochs "
+                          f"over {t_tr[-1] - t_tr[0]:.1f} s, brought to t = {t_j:.3f} s by the gyros)")
+        notes.append(f"track heading: the course of the GNSS velocities at or above "
+                     f"{lim.track_min_speed:g} m/s, less the heading change the gyros integrate from "
+                     f"t = {t_j:.3f} s; spread {np.degrees(spread):.2f} deg; sigma parts [deg]: "
+                     f"track {np.degrees(s_track):.2f}, spread {np.degrees(s_spread):.2f}, "
+                     f"sideslip/mounting {np.degrees(TRACK_SIDESLIP_SIGMA):.2f}, gyro bias "
+                     f"{np.degrees(s_bias):.2f}, gyro scale factor {np.degrees(s_scale):.2f}")
+    if yaw is None and mag is not None and len(mag):
+        sel = (mag.time >= t_win[0]) & (mag.time <= t_win[1])
+        m_j = np.einsum("nij,nj->ni", D[nearest(mag.time[sel])], mag.m_b[sel])
+        tilt0 = float(np.hypot(float(np.max(spec.accel_bias_sd)) / g, MOTION_TILT_SIGMA))
+        for _ in range(2):
+            mag_rec, mres, mag_notes = _mag_heading(config, imu, gnss, mag, t_win, roll, pitch,
+                                                    tilt0, L_b, m_b=m_j)
+            if mres is None:
+                break
+            yaw, sigma_yaw = mres.yaw, mres.sigma_yaw
+            roll, pitch = level_in_motion(f_j, a_n, yaw, g, pitch_hint=pitch)
+        notes.extend(mag_notes)
+        if yaw is not None:
+            method_heading = ("magnetic heading (eqs. 62-63) over the levelling window, the samples "
+                              "rotated by the gyros into the body frame at t = "
+                              f"{t_j:.3f} s; declination from " + mag_rec["declination_source"])
+        else:
+            refusals["magnetic_heading"] = mag_notes[-1]
+    elif yaw is None:
+        refusals["magnetic_heading"] = "magnetic heading not possible: no magnetometer log (mag.file)"
+    reported = _reported_heading(imu, t_j, t_j + 0.1, lim)
+    if yaw is None and reported is not None:
+        yaw, sigma_yaw, method_heading = reported
+        roll, pitch = level_in_motion(f_j, a_n, yaw, g, pitch_hint=pitch)
+    elif yaw is None:
+        if getattr(imu, "euler_reported", None) is not None:
+            refusals["reported_orientation"] = REPORTED_LACK
+    elif reported is not None:
+        notes.append(f"the IMU messages' orientation says yaw {np.degrees(reported[0]):.2f} deg "
+                     f"({np.degrees(np.angle(np.exp(1j * (reported[0] - yaw)))):+.2f} deg from "
+                     "the heading chosen)")
+    sv = _velocity_sigma(gnss, np.array([j, b]))
+    s_acc = float(np.hypot(*sv) / (tg[b] - tg[j]))
     tilt = float(np.sqrt((float(np.max(spec.accel_bias_sd)) ** 2 + s_acc**2) / g**2
-                         + MOTION_TILT_SIGMA**2))
-    s_yaw = float(np.hypot(_velocity_sigma(gnss, np.array([j]))[0] / np.hypot(*v[j, :2]),
-                           TRACK_SIDESLIP_SIGMA))
+                         + MOTION_TILT_SIGMA**2
+                         + (float(np.max(spec.gyro_bias_sd)) * 0.5 * (tg[b] - tg[j])) ** 2))
+    level_line = (f"in-motion levelling (eq. 58 with the GNSS acceleration removed, "
+                  f"{tg[j]:.3f} .. {tg[b]:.3f} s, the specific force resolved in the body frame "
+                  f"at t = {t_j:.3f} s by the gyros)")
+    level_note = (f"roll and pitch from the mean specific force less the mean GNSS acceleration "
+                  f"({', '.join(f'{x:.3f}' for x in a_n)} m/s^2 NED); their sigma includes "
+                  f"{np.degrees(MOTION_TILT_SIGMA):.1f} deg for body motion inside the window")
+    if yaw is None:
+        if require_heading:
+            raise heading_refusal(refusals, imu.source)
+        res0 = CoarseAlignment(roll=roll, pitch=pitch, yaw=None, sigma_roll=tilt, sigma_pitch=tilt,
+                               sigma_yaw=None, method=level_line, window=t_win)
+        notes.append(level_note + " (the acceleration resolved without a heading: taken as zero)")
+        notes.append(no_heading_line(refusals))
+        return _levelled_only(res0, refusals, mag_rec, notes, L_b)
     return {
-        "method": [f"in-motion levelling (eq. 58 with the GNSS acceleration removed, "
-                   f"{tg[a]:.3f} .. {tg[b]:.3f} s)",
-                   f"heading from the GNSS track at t = {t_j:.3f} s"],
-        "window": [float(tg[a]), float(tg[b])],
+        "method": [level_line, method_heading],
+        "window": [float(tg[j]), float(tg[b])],
         "roll_deg": float(np.degrees(roll)),
         "pitch_deg": float(np.degrees(pitch)),
         "yaw_deg": float(np.degrees(yaw)),
@@ -428,13 +734,10 @@ def _align_in_motion(config: RunConfig, imu: ImuData, gnss: GnssData | None, spe
         "yaw_time": t_j,
         "sigma_roll_deg": float(np.degrees(tilt)),
         "sigma_pitch_deg": float(np.degrees(tilt)),
-        "sigma_yaw_deg": float(np.degrees(s_yaw)),
+        "sigma_yaw_deg": float(np.degrees(sigma_yaw)),
         "latitude_deg": float(np.degrees(L_b)),
-        "notes": [why + ": aligned in motion",
-                  f"roll and pitch from the mean specific force less the mean GNSS acceleration "
-                  f"({', '.join(f'{x:.3f}' for x in a_n)} m/s^2 NED); their sigma includes "
-                  f"{np.degrees(MOTION_TILT_SIGMA):.1f} deg for body motion inside the window",
-                  "the run starts at the track epoch"],
+        **mag_rec,
+        "notes": notes + [level_note, "the run starts at the alignment epoch"],
     }
 
 
@@ -467,12 +770,27 @@ def alignment_findings(record: dict) -> list:
                            "yaw is null)")]
 
 
-def _no_track_reason(gnss: GnssData | None, imu: ImuData) -> str:
-    lack = f"heading from the GNSS track not possible: no GNSS velocity above {TRACK_MIN_SPEED:g} m/s"
+def _no_track_reason(gnss: GnssData | None, imu: ImuData, lim: AlignLimits | None = None,
+                     odometry=None) -> str:
+    lim = lim or AlignLimits()
+    lack = ("heading from the GNSS track not possible: no GNSS velocity above "
+            f"{lim.track_min_speed:g} m/s (alignment.track_min_speed)")
     if gnss is None or not len(gnss):
         return lack + " (no GNSS log: gnss.file)"
     if gnss.v_ea_n is None:
         return lack + " (the GNSS log has no velocities)"
+    speed = np.hypot(gnss.v_ea_n[:, 0], gnss.v_ea_n[:, 1])
+    inside = (gnss.time > imu.time[0]) & (gnss.time < imu.time[-1]) & np.isfinite(speed)
+    if inside.any() and np.nanmax(speed[inside]) >= lim.track_min_speed:
+        why = (f"no stretch of {0.5 * lim.track_window:g} s (half alignment.track_window) above "
+               f"{lim.track_min_speed:g} m/s")
+        if lim.track_straightness is not None:
+            why += (f" turning less than {np.degrees(lim.track_straightness):g} deg "
+                    "(alignment.track_straightness)")
+        if odometry is not None and len(odometry):
+            why += (f" with the wheel odometry's forward speed at least {ODOMETRY_AGREEMENT:g} x "
+                    "the GNSS speed")
+        return "heading from the GNSS track not possible: " + why
     return lack + f" inside the IMU log ({imu.time[0]:.3f} .. {imu.time[-1]:.3f} s)"
 
 
@@ -500,9 +818,41 @@ def _levelled_only(res, refusals: dict[str, str], mag_rec: dict, notes: list[str
     }
 
 
+def _quasi_static_start(config: RunConfig, imu: ImuData, f_b: np.ndarray, still: np.ndarray,
+                        gnss: GnssData | None, lim: AlignLimits) -> int | None:
+    """Index of the first quasi-static window of at least ``alignment.min_static`` that begins
+    within ``alignment.search`` of the start of the log (after the start), None when none.
+
+    The windows are the runs of the stationary detector, shortened as the stationary start
+    is (:func:`_trim_static`: the specific force's direction and the GNSS speed)."""
+    edge = np.flatnonzero(still[1:] & ~still[:-1]) + 1
+    edge = edge[imu.time[edge] <= imu.time[0] + lim.search]
+    for a in edge:
+        rest = ~still[a:]
+        n = int(np.argmax(rest)) if rest.any() else len(rest)
+        if n < 2 or imu.time[a + n - 1] - imu.time[a] < lim.min_static:
+            continue
+        k, _ = _trim_static(imu.take(slice(a, None)), f_b[a:], n, gnss)
+        if k >= 2 and imu.time[a + k - 1] - imu.time[a] >= lim.min_static:
+            return int(a)
+    return None
+
+
 def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: float,
-          mag: MagData | None = None, *, require_heading: bool = True) -> dict:
+          mag: MagData | None = None, *, require_heading: bool = True, odometry=None,
+          _search: bool = True) -> dict:
     """Align from the log; returns the alignment record (degrees at this edge, for JSON).
+
+    The thresholds are the ``alignment.*`` keys (:class:`AlignLimits`; the platform presets
+    set them).  Levelling over the rest at the start of the log when it lasts
+    ``alignment.min_static``, else over the first quasi-static window as long within
+    ``alignment.search`` of the start (the record then starts there), else in motion
+    (:func:`_align_in_motion`).  The heading, in this order: gyrocompassing, the magnetic
+    heading, the GNSS track (its course at or above ``alignment.track_min_speed``, averaged
+    over a straight stretch and carried back by the gyros; with wheel odometry only where
+    it moves along the body's x axis, reversed where it drives backwards; not at all with
+    ``alignment.course_heading: unknown``), the orientation the IMU messages carry
+    (``ImuData.euler_reported``, a ROS driver's).
 
     Parameters
     ----------
@@ -521,6 +871,8 @@ def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: flo
         ``yaw_deg`` None and ``heading_refused`` ``{method: what it lacked}`` for
         gyrocompassing, the magnetic heading and the GNSS track (:func:`alignment_findings`
         makes it a finding).
+    odometry : OdometryData, optional
+        Wheel odometry: the direction of travel along the body's x axis for the track heading.
 
     Raises
     ------
@@ -531,13 +883,23 @@ def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: flo
     ConfigError
         The WMM declination is asked for (``mag.declination_source``) without ``time.date``.
     """
+    lim = AlignLimits.from_config(config)
     f_b, w_b = imu.as_rates()
     still = stationary_samples(config, imu)
     k = int(np.argmax(~still)) if not still.all() else len(still)
     k, trim_notes = _trim_static(imu, f_b, k, gnss)
-    if k < 2 or imu.time[k - 1] - imu.time[0] < MIN_STATIC_S:
-        return _align_in_motion(config, imu, gnss, spec, L_b, f_b,
-                                f"the log does not start with {MIN_STATIC_S:g} s at rest")
+    if k < 2 or imu.time[k - 1] - imu.time[0] < lim.min_static:
+        why = f"the log does not start with {lim.min_static:g} s at rest (alignment.min_static)"
+        a = _quasi_static_start(config, imu, f_b, still, gnss, lim) if _search else None
+        if a is not None:
+            rec = align(config, imu.take(slice(a, None)), gnss, spec, L_b, mag,
+                        require_heading=require_heading, odometry=odometry, _search=False)
+            rec["notes"].insert(0, f"{why}: levelled over the quasi-static window from "
+                                f"t = {imu.time[a]:.3f} s (within alignment.search, "
+                                f"{lim.search:g} s); the run starts there")
+            return rec
+        return _align_in_motion(config, imu, gnss, spec, L_b, f_b, w_b, why, lim, mag=mag,
+                                odometry=odometry, require_heading=require_heading)
     sl = slice(0, k)
     res = coarse_align(imu.time[sl], f_b[sl], w_b[sl], L_b,
                        accel_bias_sd=float(np.max(spec.accel_bias_sd)),
@@ -564,23 +926,39 @@ def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: flo
         refusals["magnetic_heading"] = ("magnetic heading not possible: no magnetometer log "
                                         "(mag.file)")
     if yaw is None:
-        track = _track_epochs(gnss, imu)
-        if track is None:
-            refusals["gnss_track"] = _no_track_reason(gnss, imu)
+        track = None
+        if lim.course_forward or odometry is not None:
+            w_static = float(np.mean(w_b[sl], axis=0) @ (-np.mean(f_b[sl], axis=0))
+                             / max(float(np.linalg.norm(np.mean(f_b[sl], axis=0))), 1e-9))
+            track = _track_epochs(gnss, imu, lim,
+                                  _heading_change(imu, f_b, w_b, lim.search, w_static), odometry)
+            if track is None:
+                refusals["gnss_track"] = _no_track_reason(gnss, imu, lim, odometry)
+        else:
+            refusals["gnss_track"] = ("heading from the GNSS track not possible: the body's x "
+                                      "axis is not along the course (alignment.course_heading: "
+                                      "unknown)")
+        reported = None if track is not None else \
+            _reported_heading(imu, float(res.window[0]), float(res.window[1]), lim)
+        if track is None and reported is not None:
+            yaw, sigma_yaw, line = reported
+            method.append(line)
+        elif track is None:
+            if getattr(imu, "euler_reported", None) is not None:
+                refusals["reported_orientation"] = REPORTED_LACK
             if require_heading:
                 raise heading_refusal(refusals, imu.source)
             notes.append(no_heading_line(refusals))
             return _levelled_only(res, refusals, mag_rec, notes, L_b)
-        idx, speed = track
-        if gnss.time[idx[-1]] - imu.time[0] <= MAX_CARRY_S:
+        elif gnss.time[track.idx[-1]] - imu.time[0] <= MAX_CARRY_S:
             yaw, sigma_yaw, line, track_notes = _track_heading_at_start(
-                config, imu, gnss, spec, L_b, res.roll, res.pitch, sl, idx, speed)
+                config, imu, gnss, spec, L_b, res.roll, res.pitch, sl, track, lim)
             method.append(line)
             notes.extend(track_notes)
         else:
-            j = int(idx[0])
-            yaw = float(np.arctan2(gnss.v_ea_n[j, 1], gnss.v_ea_n[j, 0]))
-            sigma_yaw = float(np.hypot(_velocity_sigma(gnss, idx[:1])[0] / speed[0],
+            j = int(track.idx[0])
+            yaw = float(track.course[0])
+            sigma_yaw = float(np.hypot(_velocity_sigma(gnss, track.idx[:1])[0] / track.speed[0],
                                        TRACK_SIDESLIP_SIGMA))
             method.append(f"heading from the GNSS track at t = {gnss.time[j]:.3f} s")
             yaw_time = float(gnss.time[j])

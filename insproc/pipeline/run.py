@@ -219,7 +219,17 @@ def run(
     has_gnss = gnss is not None and len(gnss) > 0
     if config.init.euler is None and (has_gnss or config.init.has_position) and \
             (config.imu_grade is not None or config["imu.errors"]):
-        config, imu, alignment = _align_from_log(config, imu, gnss if has_gnss else None, inputs.mag)
+        config, imu, alignment = _align_from_log(config, imu, gnss if has_gnss else None, inputs.mag,
+                                                 odometry=inputs.odometry)
+    elif config.init.euler is None:
+        lacks = [w for w, ok in (("no GNSS log (gnss.file) and no init.position for the latitude",
+                                  has_gnss or config.init.has_position),
+                                 ("no IMU noise model (imu.grade or imu.errors) for its sigmas",
+                                  config.imu_grade is not None or config["imu.errors"])) if not ok]
+        raise ConfigError("initial attitude not given, and the log cannot be aligned: "
+                          + "; ".join(lacks), source="init.attitude",
+                          hint="set " + " and ".join(["gnss.file" if "GNSS" in w else "imu.grade"
+                                                      for w in lacks]) + ", or init.attitude")
     init, init_record = initial_state(config, imu, gnss)
     if clock_record is not None:
         init_record["imu_time_offset"] = clock_record
@@ -623,7 +633,7 @@ def status_from(inputs: dict, t: np.ndarray) -> np.ndarray:
 
 
 def _align_from_log(config: RunConfig, imu: ImuData, gnss: GnssData | None,
-                    mag: MagData | None = None):
+                    mag: MagData | None = None, odometry=None):
     """Initial attitude from the log when none is configured (alignment: automatic).
 
     pipeline.align.align: levelling over the stationary start, then gyrocompassing, the
@@ -642,7 +652,7 @@ def _align_from_log(config: RunConfig, imu: ImuData, gnss: GnssData | None,
         L_b = config.init.L_b
     else:
         L_b = float(gnss.L_a[int(np.argmin(np.abs(gnss.time - imu.time[0])))])
-    rec = align(config, imu, gnss, imu_spec(config), L_b, mag=mag)
+    rec = align(config, imu, gnss, imu_spec(config), L_b, mag=mag, odometry=odometry)
     euler = tuple(float(np.radians(rec[k])) for k in ("roll_deg", "pitch_deg", "yaw_deg"))
     sig = list(config["init.sigma_attitude"])
     for i, key in enumerate(("sigma_roll_deg", "sigma_pitch_deg", "sigma_yaw_deg")):
