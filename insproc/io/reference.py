@@ -106,7 +106,7 @@ def _head_lines(path: Any) -> tuple[str, list[str]]:
     from insproc.io.csv import MAX_DECOMPRESSED_BYTES, _load
 
     source, data = _load(path, MAX_DECOMPRESSED_BYTES)
-    lines = data[:_HEAD_BYTES].decode("utf-8", errors="replace").splitlines()
+    lines = data[:_HEAD_BYTES].decode("utf-8-sig", errors="replace").splitlines()
     if len(data) > _HEAD_BYTES and len(lines) > 1:
         lines = lines[:-1]                          # the last one may be cut
     return source, lines
