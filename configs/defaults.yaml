@@ -266,6 +266,9 @@ mcap:
   gnss_covariance: message
   # MCAP input: sensor time from the messages' header.stamp (header) or from the MCAP log time (log) [s, Unix time]
   time: header
+truth:
+  # column map of the reference (report --truth, run --truth) when its header is not recognised: the gnss.format layout (columns time, lat, lon, height; units, delimiter, ...); the reference is then positions only
+  format: null
 output:
   # trajectory output rate [Hz]; default: the IMU rate
   rate: null

@@ -199,6 +199,7 @@ OPTIONS: tuple[Option, ...] = (
     Option("odometry.topic", None, "MCAP input: topic of the wheel odometry (nav_msgs/msg/Odometry); null: the one topic of that type; none: not read", "text"),
     Option("mcap.gnss_covariance", "message", "MCAP input: GNSS sigmas from the messages' covariances (message; an absent or all-zero covariance gives gnss.sigma) or always from the config (ignore: gnss.sigma, gnss.velocity_sigma)", "choice", choices=("message", "ignore")),
     Option("mcap.time", "header", "MCAP input: sensor time from the messages' header.stamp (header) or from the MCAP log time (log) [s, Unix time]", "choice", choices=("header", "log")),
+    Option("truth.format", None, "column map of the reference (report --truth, run --truth) when its header is not recognised: the gnss.format layout (columns time, lat, lon, height; units, delimiter, ...); the reference is then positions only", "format"),
     Option("output.rate", None, "trajectory output rate [Hz]; default: the IMU rate", "quantity", unit="Hz", minimum=0.0, exclusive_minimum=True),
     Option("smoother.method", "rts", "backward pass after the forward filter: rts (Rauch-Tung-Striebel; trajectory.csv is then the smoothed solution, forward.csv the forward one) or none", "choice", choices=("rts", "none")),
     Option("pdr.aiding", False, "insproc run: the PDR steps' speeds (length over duration, along the body's forward axis) as a measurement of the forward filter, through the odometry model at nhc.lever_arm", "bool"),
