@@ -67,6 +67,8 @@ __all__ = ["AHRS_OPTIONS", "resolve_ahrs_options", "ahrs_settings", "AhrsRun", "
            "high_dynamic_mask"]
 
 _D = AhrsSettings()
+#: the field magnitude given to a direction-only magnetometer without a model field [T]
+NOMINAL_INTENSITY_T = 50e-6
 
 #: The keys of the ``ahrs:`` section: (option, AhrsSettings field or None).
 AHRS_OPTIONS: tuple[tuple[Option, str | None], ...] = (
@@ -421,6 +423,14 @@ def run_ahrs_log(config: RunConfig, options: dict[str, Any], imu: ImuData,
                      + ("init.attitude" if config.init.euler is not None else "0"))
     have_position = config.init.has_position
     field_ref, sigma_D, field_note = _field_reference(config, have_position)
+    if mag is not None and mag.direction_only:
+        # unit vectors: the magnetic heading and the dip only; they are given the model's
+        # intensity (or a nominal one) so that mag.sigma [T] weighs them; the intensity test
+        # then passes whatever the true field's magnitude (it has nothing to test)
+        F = field_ref.intensity if field_ref.intensity is not None else NOMINAL_INTENSITY_T
+        mag = mag.with_intensity(F)
+        notes.append(f"the magnetometer gives unit vectors (direction only): scaled to "
+                     f"{F * 1e6:.4g} uT, no field-magnitude test")
     hard = None if config["mag.hard_iron"] is None else np.asarray(config["mag.hard_iron"], float)
     soft = None if config["mag.soft_iron"] is None else np.asarray(config["mag.soft_iron"], float)
     L_b = config.init.L_b if (have_position and options["earth_rate"]) else None

@@ -122,21 +122,48 @@ def test_every_command_leaves_out_and_says_the_same(command, sim, run_lines, tmp
     assert clean.exit_code == 0 and clean.stderr == "", clean.output
 
 
-@pytest.mark.parametrize("command", ["ahrs", "pdr", "allan", "check", "align", "magcal"])
-def test_every_command_takes_a_log_as_its_argument(command, sim, tmp_path):
+def imu_tools_bag(sim, path, unit: str = "gauss"):
+    """The simulated log as a ROS 1 bag of an imu_tools driver: sensor_msgs/Imu in FLU and a
+    Vector3Stamped magnetometer in gauss or as unit vectors."""
     from tests.mcap_helpers import imu_msg, vector3_msg, write_log
     from tests.rosbag_helpers import mcap_messages, write_ros1_bag
 
     imu = np.loadtxt(sim["imu"], delimiter=",", skiprows=1)
-    mag = np.loadtxt(sim["mag"], delimiter=",", skiprows=1)
+    mag = np.loadtxt(sim["mag"], delimiter=",", skiprows=1)       # uT
     flu = np.array([1.0, -1.0, -1.0])                     # FRD -> FLU (REP-103)
-    mcap = write_log(tmp_path / "log.mcap", {
+    m = mag[:, 1:4] * 1e-2 if unit == "gauss" else \
+        mag[:, 1:4] / np.linalg.norm(mag[:, 1:4], axis=1, keepdims=True)
+    mcap = write_log(path.with_suffix(".mcap"), {
         "/imu/data_raw": ("sensor_msgs/msg/Imu", [
             (t, imu_msg(t, tuple(w * flu), tuple(f * flu)))
             for t, w, f in zip(imu[:, 0], imu[:, 1:4], imu[:, 4:7])]),
-        "/imu/mag": ("geometry_msgs/msg/Vector3Stamped", [    # imu_tools: gauss
-            (t, vector3_msg(t, tuple(m * 1e-2 * flu))) for t, m in zip(mag[:, 0], mag[:, 1:4])])})
-    bag = write_ros1_bag(tmp_path / "log.bag", mcap_messages(mcap))
+        "/imu/mag": ("geometry_msgs/msg/Vector3Stamped", [
+            (t, vector3_msg(t, tuple(v * flu))) for t, v in zip(mag[:, 0], m)])})
+    return write_ros1_bag(path, mcap_messages(mcap)), len(mag)
+
+
+def test_unit_vector_magnetometer_feeds_ahrs(sim, tmp_path):
+    """Unit vectors give the heading the gauss field gives (the magnitude is no part of it),
+    within 5 deg of the truth, and pass the field tests (they have no magnitude to fail)."""
+    import polars as pl
+
+    yaw = {}
+    for unit in ("gauss", "unit"):
+        bag, _ = imu_tools_bag(sim, tmp_path / f"{unit}.bag", unit)
+        r = invoke("ahrs", bag, "-o", tmp_path / unit, "--no-plots", *COMMON,
+                   "--init-pos", sim["pos"])
+        assert r.exit_code == 0 and r.stderr == "", r.output
+        att = pl.read_csv(tmp_path / unit / "attitude.csv")
+        assert att["mag_used"].mean() > 0.9
+        yaw[unit] = att["yaw"].to_numpy()
+    truth = pl.read_csv(Path(sim["imu"]).parent / "truth.csv")
+    assert np.max(np.abs(yaw["unit"] - yaw["gauss"])) < 0.5
+    assert abs(yaw["unit"][100] - truth["yaw"][0]) < 5.0
+
+
+@pytest.mark.parametrize("command", ["ahrs", "pdr", "allan", "check", "align", "magcal"])
+def test_every_command_takes_a_log_as_its_argument(command, sim, tmp_path):
+    bag, n_mag = imu_tools_bag(sim, tmp_path / "log.bag")
     extra = {"ahrs": ["-o", tmp_path / "o", "--no-plots"],
              "pdr": ["-o", tmp_path / "o"], "allan": ["-o", tmp_path / "spec.yaml"],
              "check": [], "align": ["-o", tmp_path / "o"],
@@ -150,4 +177,4 @@ def test_every_command_takes_a_log_as_its_argument(command, sim, tmp_path):
     if command == "ahrs":           # the gauss field, read as such, passes the field tests
         record = json.loads((tmp_path / "o" / "ahrs.json").read_text())
         assert record["inputs"]["mag"]["file"] == str(bag)
-        assert record["inputs"]["mag"]["samples"] == len(mag)
+        assert record["inputs"]["mag"]["samples"] == n_mag
