@@ -1,12 +1,11 @@
 """report.figures and report.document: figures render, are not blank and are decimated; the
-documents carry every figure and number; an hour at 200 Hz renders in reasonable time."""
+documents carry every figure and number; an hour-long log is decimated in every figure."""
 
 from __future__ import annotations
 
 import io
 import json
 import re
-import time
 
 import numpy as np
 import pytest
@@ -270,19 +269,16 @@ def test_bad_events_are_refused(small):
         build_report(small["traj"], events=[{"sensor": "imu", "type": "gap"}], figures=False)
 
 
-def test_one_hour_at_200_hz_renders_in_reasonable_time(rng):
-    """Measured and printed, not asserted (a shared machine); the lines must be decimated."""
-    t_start = time.perf_counter()
-    traj = perturbed(circle_trajectory(3600.0, 200.0), rng)
+def test_one_hour_log_is_decimated_in_every_figure(rng):
+    """An hour at 20 Hz (72,001 epochs, 14x the points a line keeps): every figure renders
+    and no line holds more than the decimation allows.  The time of the whole report on a
+    longer log is measured in benchmarks/, not here."""
+    traj = perturbed(circle_trajectory(3600.0, 20.0), rng)
     truth = circle_trajectory(3600.0, 10.0, sigmas=False)
     outages = [(1600.0, 1660.0), (3000.0, 3060.0)]
-    t_made = time.perf_counter()
     rep = build_report(traj, truth, outages, states=states_along(traj), gnss=gnss_along(truth, 1.0, outages),
                        innovations=innovations_along(traj, rng))
-    t_done = time.perf_counter()
-    print(f"\n1 h at 200 Hz ({len(traj)} epochs): data {t_made - t_start:.2f} s, "
-          f"report with {len(rep.figures)} figures {t_done - t_made:.2f} s")
-    assert len(traj) == 720_001 and rep.comparison.info["compared_epochs"] == 720_001
+    assert len(traj) == 72_001 and rep.comparison.info["compared_epochs"] == 72_001
     for fig in rep.figures:
         assert_not_blank(fig.png, fig.name)
     comp = rep.comparison
