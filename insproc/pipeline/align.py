@@ -749,9 +749,12 @@ def no_heading_line(refusals: dict[str, str]) -> str:
 
 def heading_refusal(refusals: dict[str, str], source) -> AlignmentError:
     """The error of a run that needs a heading and has none (:func:`no_heading_line`)."""
-    return AlignmentError(no_heading_line(refusals), source=source,
-                          hint="give init.attitude (yaw), a magnetometer log or a GNSS log "
-                               "with motion")
+    if "course_heading: unknown" in refusals.get("gnss_track", ""):
+        hint = ("give a magnetometer log (mag.file) or init.attitude (yaw); a device held in "
+                "front may set alignment.course_heading: forward")
+    else:
+        hint = "give init.attitude (yaw), a magnetometer log or a GNSS log with motion"
+    return AlignmentError(no_heading_line(refusals), source=source, hint=hint)
 
 
 def alignment_findings(record: dict) -> list:
@@ -823,8 +826,9 @@ def _quasi_static_start(config: RunConfig, imu: ImuData, f_b: np.ndarray, still:
     """Index of the first quasi-static window of at least ``alignment.min_static`` that begins
     within ``alignment.search`` of the start of the log (after the start), None when none.
 
-    The windows are the runs of the stationary detector, shortened as the stationary start
-    is (:func:`_trim_static`: the specific force's direction and the GNSS speed)."""
+    The windows are the runs of the stationary detector with the GNSS speed (``still``, from
+    :func:`stationary_samples` with the GNSS: a steady crawl looks still to the IMU alone),
+    shortened as the stationary start is (:func:`_trim_static`)."""
     edge = np.flatnonzero(still[1:] & ~still[:-1]) + 1
     edge = edge[imu.time[edge] <= imu.time[0] + lim.search]
     for a in edge:
@@ -890,7 +894,8 @@ def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: flo
     k, trim_notes = _trim_static(imu, f_b, k, gnss)
     if k < 2 or imu.time[k - 1] - imu.time[0] < lim.min_static:
         why = f"the log does not start with {lim.min_static:g} s at rest (alignment.min_static)"
-        a = _quasi_static_start(config, imu, f_b, still, gnss, lim) if _search else None
+        a = _quasi_static_start(config, imu, f_b, stationary_samples(config, imu, gnss), gnss,
+                                lim) if _search else None
         if a is not None:
             rec = align(config, imu.take(slice(a, None)), gnss, spec, L_b, mag,
                         require_heading=require_heading, odometry=odometry, _search=False)
