@@ -23,7 +23,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["log_argument", "CommandLogs", "read_logs", "checked_logs"]
+__all__ = ["log_argument", "CommandLogs", "read_logs", "checked_logs", "OWN_FIELD_TEST"]
+
+#: the input checks' events that a command with its own magnetic field test ignores (align's
+#: anomaly test, the AHRS's field gate, a calibration of the uncalibrated field): the run
+#: leaves those samples out, these commands test and report them themselves
+OWN_FIELD_TEST = ("mag_field",)
 
 
 def log_argument(config: str | None, overrides: dict, origin: dict[str, str],
@@ -124,8 +129,7 @@ def checked_logs(logs: CommandLogs, *, ignore: tuple[str, ...] = ()) -> CheckedL
 
     With ``integrity.input_checks: false`` nothing more is left out and the readers' events
     alone are said (as in the run).  ``ignore``: event types of the checks that neither
-    leave samples out nor are said (``mag_field`` for a calibration: its log is the
-    uncalibrated one whose magnitudes are off).
+    leave samples out nor are said (:data:`OWN_FIELD_TEST`).
     """
     from types import SimpleNamespace
 

@@ -87,7 +87,7 @@ def ahrs_command(ctx: click.Context, config: str | None, output_dir: str, method
     in ahrs.json, exit status 1 (everything is written).
     """
     from insproc.cli.common import finish_with_findings, require_imu, run_record, sha256_of
-    from insproc.cli.logs import checked_logs, log_argument, read_logs
+    from insproc.cli.logs import OWN_FIELD_TEST, checked_logs, log_argument, read_logs
     from insproc.integrity.guard import verdict_of
     from insproc.io.csv import read_trajectory, write_table
     from insproc.io.outputs import OutputDir
@@ -103,7 +103,7 @@ def ahrs_command(ctx: click.Context, config: str | None, output_dir: str, method
     out.check_free(*OUTPUTS, *REPORT_OUTPUTS)
     logs = read_logs(cfg, gnss=False)
     cfg = logs.cfg
-    checked = checked_logs(logs)
+    checked = checked_logs(logs, ignore=OWN_FIELD_TEST)     # its own field gate
     truth = read_trajectory(truth_path) if truth_path is not None else None
     run = run_ahrs_log(cfg, options, checked.imu, checked.mag)
     findings = checked.findings + list(run.findings)

@@ -32,7 +32,7 @@ def align_command(ctx: click.Context, config: str | None, output_dir: str, overw
     import numpy as np
 
     from insproc.cli.common import finish_with_findings, load_run_config, require_imu
-    from insproc.cli.logs import checked_logs, log_argument, read_logs
+    from insproc.cli.logs import OWN_FIELD_TEST, checked_logs, log_argument, read_logs
     from insproc.errors import ConfigError
     from insproc.io.outputs import OutputDir
     from insproc.pipeline.align import align, alignment_findings
@@ -46,7 +46,7 @@ def align_command(ctx: click.Context, config: str | None, output_dir: str, overw
     out.check_free("alignment.json")
     logs = read_logs(cfg)
     cfg = logs.cfg
-    checked = checked_logs(logs)
+    checked = checked_logs(logs, ignore=OWN_FIELD_TEST)     # its own anomaly test
     imu = checked.imu.between(cfg.start, cfg.end)
     gnss = checked.gnss
     if cfg.init.has_position:

@@ -29,7 +29,8 @@ def convert_command(inputs: tuple[str, ...], output: str, config_path: str | Non
                              (json; Foxglove LocationFix, PoseInFrame, FrameTransform)
     IN.mcap -> OUT.csv|DIR   the tables of an insproc MCAP back to CSV (bit for bit); a ROS 2
                              log's IMU, GNSS, magnetometer and odometry (imu.csv, ...)
-    IN.bag|IN.db3|BAGDIR -> DIR   the same from a ROS 1 bag or a ROS 2 bag
+    IN.bag|IN.db3|BAGDIR -> DIR   the same from a ROS 1 bag or a ROS 2 bag (a magnetometer
+                             of unit vectors as mag_direction.csv: time, dir_x/y/z)
     TRAJ.csv -> OUT.tum|.kitti|.geojson|.kml|.gpx   trajectory exports
     """
     from insproc.errors import ConfigError, DataError
@@ -148,7 +149,11 @@ def _mcap_to_csv(path: str, out: Path, config_path: str | None, overwrite: bool)
             targets.append((out / "imu.csv", lambda p: write_imu(log.imu, p)))
         if log.gnss is not None:
             targets.append((out / "gnss.csv", lambda p: write_gnss(log.gnss, p)))
-        if log.mag is not None:
+        if log.mag is not None and log.mag.direction_only:     # unit vectors: no uT to write
+            m = log.mag
+            cols = {"time": m.time, **{f"dir_{a}": m.m_b[:, i] for i, a in enumerate("xyz")}}
+            targets.append((out / "mag_direction.csv", lambda p, c=cols: write_table(p, c)))
+        elif log.mag is not None:
             targets.append((out / "mag.csv", lambda p: write_mag(log.mag, p)))
         if log.odometry is not None:
             o = log.odometry

@@ -34,7 +34,7 @@ def magcal_command(ctx: click.Context, config: str | None, output: str, intensit
 
     from insproc import geomagnetic
     from insproc.cli.common import finish_with_findings, load_run_config
-    from insproc.cli.logs import checked_logs, log_argument, read_logs
+    from insproc.cli.logs import OWN_FIELD_TEST, checked_logs, log_argument, read_logs
     from insproc.errors import ConfigError, DataError
     from insproc.io.outputs import OutputDir
     from insproc.pipeline.align import FIELD_CHECK_YEAR
@@ -51,7 +51,7 @@ def magcal_command(ctx: click.Context, config: str | None, output: str, intensit
     need_gnss = intensity is None and not cfg.init.has_position
     logs = read_logs(cfg, imu=False, gnss=need_gnss)
     cfg = logs.cfg
-    checked = checked_logs(logs, ignore=("mag_field",))     # the field is uncalibrated
+    checked = checked_logs(logs, ignore=OWN_FIELD_TEST)     # the field is uncalibrated
     if checked.mag.direction_only:
         raise DataError("the magnetometer gives unit vectors (the field's direction only): "
                         "there is no magnitude to calibrate", source=checked.mag.source)

@@ -38,7 +38,7 @@ def pdr_command(ctx: click.Context, config: str | None, output_dir: str, step_mo
     the file and line, and the exit status is 1.
     """
     from insproc.cli.common import finish_with_findings, json_text, load_run_config, require_imu
-    from insproc.cli.logs import checked_logs, log_argument, read_logs
+    from insproc.cli.logs import OWN_FIELD_TEST, checked_logs, log_argument, read_logs
     from insproc.errors import ConfigError
     from insproc.io.csv import write_table
     from insproc.io.outputs import OutputDir
@@ -58,7 +58,7 @@ def pdr_command(ctx: click.Context, config: str | None, output_dir: str, step_mo
     out.check_free("steps.csv", "track.csv", "pdr.json")
     logs = read_logs(cfg)
     cfg = logs.cfg
-    checked = checked_logs(logs)
+    checked = checked_logs(logs, ignore=OWN_FIELD_TEST)
     try:
         result = run_pdr(cfg, checked.imu, checked.gnss, checked.mag)
     except ConfigError as exc:     # addressed to the option that set the key, if one did
