@@ -236,3 +236,14 @@ def test_insproc_run_says_why_it_cannot_align(cli_runner, swinging_logs, tmp_pat
     else:
         assert "initial attitude not given, and the log cannot be aligned: no IMU noise model" \
             in text, text
+
+
+def test_robot_driving_backwards_gets_its_heading_reversed_by_the_odometry():
+    """The IMU's x axis points backwards (mounted turned 180 deg): the course is 180 deg from
+    its heading, and the wheel odometry's negative forward speed says so."""
+    _, sim = simulate("robot-odometry.yaml", attitude_model={"mounting": [0.0, 0.0, 180.0]})
+    odometry = _odometry(sim.truth)
+    assert np.median(odometry.v_b[:, 0]) < -0.5
+    rec, *figures = _measure(sim, _config("robot"), odometry=odometry)
+    assert any("reversed at" in n for n in rec["notes"])
+    _check(rec, *figures)
