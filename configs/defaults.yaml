@@ -17,6 +17,8 @@ imu:
   time_offset: 0.0
   # estimate the IMU clock offset against the GNSS positions from the motion (yaw rate against course rate, horizontal specific force against track acceleration) and add it to imu.time_offset; reported in run.json
   estimate_time_offset: false
+  # imu.estimate_time_offset searches offsets up to this size [s]; null: every offset the logs' overlap allows
+  time_offset_search: 10.0
   # apply coning and sculling compensation to the increments
   coning_sculling: true
 gnss:

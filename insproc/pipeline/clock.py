@@ -1,6 +1,7 @@
 """The IMU time offset of a run: configured (``imu.time_offset``) and, with
-``imu.estimate_time_offset``, estimated from the motion against the GNSS positions
-(:func:`insproc.sensors.clock.imu_time_offset`) and added to it.
+``imu.estimate_time_offset``, estimated from the motion against the GNSS velocities and
+positions (:func:`insproc.sensors.clock.imu_time_offset`, the estimator ``insproc inspect``
+uses too; offsets up to ``imu.time_offset_search`` are searched) and added to it.
 
 The offset is added to the IMU times after their column map (``t = t_mapped + offset``);
 the magnetometer and odometry logs keep their own times.
@@ -38,9 +39,18 @@ def apply_imu_time_offset(config, imu: ImuData, gnss: GnssData | None) -> tuple[
         t = np.asarray(imu.time, dtype=float) + offset
         if imu.kind == "increment" and t.size > 1:   # an increment's mean rate: mid-interval
             t = t - 0.5 * float(np.median(np.diff(t)))
-        est = imu_time_offset(t, w_b, f_b, gnss.time[keep], gnss.L_a[keep], gnss.lambda_a[keep])
+        v = None if gnss.v_ea_n is None else gnss.v_ea_n[keep]
+        search = config["imu.time_offset_search"]
+        est = imu_time_offset(t, w_b, f_b, gnss.time[keep], gnss.L_a[keep], gnss.lambda_a[keep],
+                              v, max_shift=None if search is None else float(search),
+                              velocity_latency=float(config["gnss.velocity_latency"] or 0.0))
         record.update(estimated_s=est.offset, sigma_s=est.sigma, correlation=est.correlation,
-                      gnss_epochs=est.epochs, method="motion correlation against the GNSS positions")
+                      confidence=est.confidence, second_peak=est.second, peak_z=est.z,
+                      gnss_epochs=est.epochs, source=est.source, min_speed_m_s=est.min_speed,
+                      method=f"motion against the GNSS {est.source or 'track'}: yaw rate "
+                             "against course rate, then heading against course"
+                             if est.method == "heading" else
+                             f"motion correlation against the GNSS {est.source or 'track'}")
         if est.offset is None:
             record["note"] = f"not estimated: {est.note}; the configured offset is used"
         else:
