@@ -82,9 +82,9 @@ def read_logs(cfg, *, imu: bool = True, gnss: bool = True, mag: bool = True) -> 
         An input that cannot be read, or a CSV log that cannot be repaired (the strict
         reader's error).
     """
-    from insproc.cli.commands.run import _LogLines, _read_or_repair
+    from insproc.cli.commands.run import _read_or_repair
     from insproc.io.csv import read_gnss, read_imu, read_mag
-    from insproc.io.mcap_input import is_mcap, mcap_readers, message_drop_events
+    from insproc.io.mcap_input import mcap_readers, message_drop_events
 
     cfg, r_imu, r_gnss, r_mag, odometry = mcap_readers(cfg, read_imu, read_gnss, read_mag)
     out = CommandLogs(cfg=cfg, odometry=odometry, events=list(message_drop_events(cfg)))
@@ -93,9 +93,7 @@ def read_logs(cfg, *, imu: bool = True, gnss: bool = True, mag: bool = True) -> 
     if gnss and cfg.gnss.file is not None:
         out.gnss = _read_or_repair(r_gnss, "gnss", cfg.gnss, out.events, out.rows)
     if mag and cfg.mag.file is not None:
-        out.mag = r_mag(cfg.mag.file, cfg.mag.format)
-        if not is_mcap(cfg.mag.file) and str(cfg.mag.file) != "-":
-            out.rows["mag"] = _LogLines(cfg.mag.file, cfg.mag.format, "mag", out.mag.time)
+        out.mag = _read_or_repair(r_mag, "mag", cfg.mag, out.events, out.rows)
     return out
 
 

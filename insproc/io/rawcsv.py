@@ -556,6 +556,27 @@ def repaired_imu(path: str | os.PathLike[str], column_map: Any = None):
     return imu, events
 
 
+def repaired_mag(path: str | os.PathLike[str], column_map: Any = None):
+    """A magnetometer log the strict reader refuses, made usable (see :func:`repaired_imu`)."""
+    from insproc.timeseries import MagData
+
+    raw = read_mag_raw(path, column_map)
+    finite = np.isfinite(raw.time) & np.isfinite(raw.m_b).all(axis=1)
+    keep = _in_order(raw.time, finite)
+    if not keep.any():
+        raise DataError("no usable magnetometer record", source=raw.source)
+    events = list(raw.events) + _time_events(raw.time, "mag", keep, raw.source)
+    bad_values = np.isfinite(raw.time) & ~finite
+    if bad_values.any():
+        events.append(IntegrityEvent(
+            sensor="mag", channel="*", t_start=float(raw.time[bad_values].min()),
+            t_end=float(raw.time[bad_values].max()), type="nan", severity="error",
+            action="excluded", samples=int(bad_values.sum()),
+            detail=f"{int(bad_values.sum())} records with NaN or infinite values"))
+    C = np.asarray(raw.C_s_b, dtype=float)
+    return MagData(time=raw.time[keep], m_b=raw.m_b[keep] @ C.T, source=raw.source), events
+
+
 def repaired_gnss(path: str | os.PathLike[str], column_map: Any = None):
     """A GNSS log the strict reader refuses, made usable (see :func:`repaired_imu`)."""
     from insproc.timeseries import GnssData

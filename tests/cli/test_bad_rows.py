@@ -178,3 +178,34 @@ def test_every_command_takes_a_log_as_its_argument(command, sim, tmp_path):
         record = json.loads((tmp_path / "o" / "ahrs.json").read_text())
         assert record["inputs"]["mag"]["file"] == str(bag)
         assert record["inputs"]["mag"]["samples"] == n_mag
+
+
+def test_magnetometer_records_left_out_alike_in_run_and_magcal(sim, tmp_path):
+    """A magnetometer log (turned through many attitudes, for magcal) with NaN records and a
+    repeated time stamp: run and magcal leave them out and say it in the same words."""
+    from insproc.io.csv import write_mag
+    from insproc.timeseries import MagData
+    from tests.unit.test_magcal import swing
+
+    _, m = swing(np.random.default_rng(3), 700)
+    write_mag(MagData(time=0.05 + 0.1 * np.arange(len(m)), m_b=m), tmp_path / "mag.csv")
+    lines = (tmp_path / "mag.csv").read_text().splitlines()
+    for k in (101, 102):
+        cells = lines[k - 1].split(",")
+        cells[1] = "nan"
+        lines[k - 1] = ",".join(cells)
+    lines.insert(300, lines[299])                       # line 301 repeats line 300
+    bad = tmp_path / "bad_mag.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    t = {k: float(lines[k - 1].split(",")[0]) for k in (101, 301)}
+    want = [f"insproc: warning: {bad}:101: 2 records with NaN left out (first at t={t[101]:.3f} s)",
+            f"insproc: warning: {bad}:301: 1 record repeating the previous time stamp left out "
+            f"(first at t={t[301]:.3f} s)"]
+    r = invoke(*COMMANDS["run"](tmp_path / "run", sim), "--imu", sim["imu"], *COMMON,
+               "--init-pos", sim["pos"], "--mag", bad, "--quiet")
+    # the run also leaves out what its field test refuses (the field is uncalibrated), which
+    # magcal, whose log it is to calibrate, does not
+    assert r.exit_code == 1 and [w for w in said(r) if "(mag_field)" not in w] == want, r.output
+    r = invoke("magcal", "--mag", bad, "--intensity", "48.9", "-o", tmp_path / "cal.yaml")
+    assert r.exit_code == 1 and said(r) == want, r.output
+    assert (tmp_path / "cal.yaml").is_file()

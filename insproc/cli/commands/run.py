@@ -125,9 +125,8 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     imu = _read_or_repair(read_imu, "imu", cfg.imu, read_events, rows)
     gnss = _read_or_repair(read_gnss, "gnss", cfg.gnss, read_events, rows) \
         if cfg.gnss.file is not None else None
-    mag = read_mag(cfg.mag.file, cfg.mag.format) if cfg.mag.file is not None else None
-    if mag is not None and not is_mcap(cfg.mag.file) and str(cfg.mag.file) != "-":
-        rows["mag"] = _LogLines(cfg.mag.file, cfg.mag.format, "mag", mag.time)
+    mag = _read_or_repair(read_mag, "mag", cfg.mag, read_events, rows) \
+        if cfg.mag.file is not None else None
     if truth_path is not None:
         from insproc.io.reference import read_reference
 
@@ -313,19 +312,21 @@ def _read_or_repair(reader, name: str, section, events: list, rows: dict):
     reader's error.  ``rows[name]``: the lines of the records read (a CSV file's)."""
     from insproc.errors import DataError
     from insproc.io.mcap_input import is_mcap
-    from insproc.io.rawcsv import read_gnss_raw, read_imu_raw, repaired_gnss, repaired_imu
+    from insproc.io.rawcsv import (read_gnss_raw, read_imu_raw, read_mag_raw, repaired_gnss,
+                                   repaired_imu, repaired_mag)
 
     try:
         data = reader(section.file, section.format)
     except DataError as first:
         if str(section.file) == "-":
             raise
-        repair = {"imu": repaired_imu, "gnss": repaired_gnss}[name]
+        repair = {"imu": repaired_imu, "gnss": repaired_gnss, "mag": repaired_mag}[name]
         try:
             data, found = repair(section.file, section.format)
         except DataError:
             raise first from None
-        raw = {"imu": read_imu_raw, "gnss": read_gnss_raw}[name](section.file, section.format)
+        raw = {"imu": read_imu_raw, "gnss": read_gnss_raw,
+               "mag": read_mag_raw}[name](section.file, section.format)
         lines = _LogLines(section.file, section.format, name, raw.time, found)
         found, kept = lines.left_out(found, raw, data)
         events.extend(found)
@@ -390,7 +391,7 @@ class _LogLines:
 
         t = self.time
         values = np.column_stack([raw.gyro, raw.accel]) if self.name == "imu" else \
-            np.column_stack([raw.L_a, raw.lambda_a, raw.h_a])
+            raw.m_b if self.name == "mag" else np.column_stack([raw.L_a, raw.lambda_a, raw.h_a])
         finite = np.isfinite(t) & np.isfinite(values).all(axis=1)
         before = np.maximum.accumulate(np.r_[-np.inf, np.where(finite, t, -np.inf)[:-1]])
         masks = {"nan": ~finite,
