@@ -703,6 +703,8 @@ class MessageStreams:
                     m_b = cols["m"] @ C_mag.T
                     if st.type == VECTOR_TYPE:
                         factor, info[name]["units"] = vector_field_units(m_b, f"{src} {st.topic}")
+                        if "mag" in mounting:       # run.json / ahrs.json info.mounting.mag
+                            mounting["mag"]["units"] = info[name]["units"]
                         direction_only = factor is None
                         if factor is not None:
                             m_b = m_b * factor

@@ -161,14 +161,15 @@ def test_unit_vector_magnetometer_feeds_ahrs(sim, tmp_path):
     assert abs(yaw["unit"][100] - truth["yaw"][0]) < 5.0
 
 
-@pytest.mark.parametrize("command", ["ahrs", "pdr", "allan", "check", "align", "magcal"])
+@pytest.mark.parametrize("command", ["ahrs", "pdr", "allan", "check", "align", "magcal",
+                                     "inspect"])
 def test_every_command_takes_a_log_as_its_argument(command, sim, tmp_path):
     bag, n_mag = imu_tools_bag(sim, tmp_path / "log.bag")
     extra = {"ahrs": ["-o", tmp_path / "o", "--no-plots"],
              "pdr": ["-o", tmp_path / "o"], "allan": ["-o", tmp_path / "spec.yaml"],
-             "check": [], "align": ["-o", tmp_path / "o"],
+             "check": [], "align": ["-o", tmp_path / "o"], "inspect": [],
              "magcal": ["-o", tmp_path / "cal.yaml", "--intensity", "49"]}[command]
-    common = () if command == "magcal" else (*COMMON, "--init-pos", sim["pos"])
+    common = () if command in ("magcal", "inspect") else (*COMMON, "--init-pos", sim["pos"])
     r = invoke(command, bag, *extra, *common)
     if command == "magcal":         # read from the bag; a body-worn walk is no calibration
         assert r.exit_code == 2 and f"{bag} /imu/mag: the samples do not lie" in r.output
@@ -178,6 +179,9 @@ def test_every_command_takes_a_log_as_its_argument(command, sim, tmp_path):
         record = json.loads((tmp_path / "o" / "ahrs.json").read_text())
         assert record["inputs"]["mag"]["file"] == str(bag)
         assert record["inputs"]["mag"]["samples"] == n_mag
+        assert record["info"]["mounting"]["mag"]["units"].startswith("gauss ")
+    if command == "inspect":        # the ROS convention (REP-103/145): rad/s and m/s^2
+        assert "accel_units: m/s^2" in r.output and "gyro_units: rad/s" in r.output
 
 
 def test_magnetometer_records_left_out_alike_in_run_and_magcal(sim, tmp_path):
