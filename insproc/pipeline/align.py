@@ -822,9 +822,10 @@ def _levelled_only(res, refusals: dict[str, str], mag_rec: dict, notes: list[str
 
 
 def _quasi_static_start(config: RunConfig, imu: ImuData, f_b: np.ndarray, still: np.ndarray,
-                        gnss: GnssData | None, lim: AlignLimits) -> int | None:
-    """Index of the first quasi-static window of at least ``alignment.min_static`` that begins
-    within ``alignment.search`` of the start of the log (after the start), None when none.
+                        gnss: GnssData | None, lim: AlignLimits) -> tuple[int, int, list] | None:
+    """The first quasi-static window of at least ``alignment.min_static`` that begins within
+    ``alignment.search`` of the start of the log (after the start): (index of its first
+    sample, its length in samples, the notes of its trimming); None when there is none.
 
     The windows are the runs of the stationary detector with the GNSS speed (``still``, from
     :func:`stationary_samples` with the GNSS: a steady crawl looks still to the IMU alone),
@@ -836,15 +837,15 @@ def _quasi_static_start(config: RunConfig, imu: ImuData, f_b: np.ndarray, still:
         n = int(np.argmax(rest)) if rest.any() else len(rest)
         if n < 2 or imu.time[a + n - 1] - imu.time[a] < lim.min_static:
             continue
-        k, _ = _trim_static(imu.take(slice(a, None)), f_b[a:], n, gnss)
+        k, notes = _trim_static(imu.take(slice(a, None)), f_b[a:], n, gnss)
         if k >= 2 and imu.time[a + k - 1] - imu.time[a] >= lim.min_static:
-            return int(a)
+            return int(a), int(k), notes
     return None
 
 
 def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: float,
           mag: MagData | None = None, *, require_heading: bool = True, odometry=None,
-          _search: bool = True) -> dict:
+          _static: tuple[int, list] | None = None) -> dict:
     """Align from the log; returns the alignment record (degrees at this edge, for JSON).
 
     The thresholds are the ``alignment.*`` keys (:class:`AlignLimits`; the platform presets
@@ -889,16 +890,20 @@ def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: flo
     """
     lim = AlignLimits.from_config(config)
     f_b, w_b = imu.as_rates()
-    still = stationary_samples(config, imu)
-    k = int(np.argmax(~still)) if not still.all() else len(still)
-    k, trim_notes = _trim_static(imu, f_b, k, gnss)
+    if _static is not None:             # a quasi-static window found later, now at the start
+        k, trim_notes = _static
+    else:
+        still = stationary_samples(config, imu)
+        k = int(np.argmax(~still)) if not still.all() else len(still)
+        k, trim_notes = _trim_static(imu, f_b, k, gnss)
     if k < 2 or imu.time[k - 1] - imu.time[0] < lim.min_static:
         why = f"the log does not start with {lim.min_static:g} s at rest (alignment.min_static)"
-        a = _quasi_static_start(config, imu, f_b, stationary_samples(config, imu, gnss), gnss,
-                                lim) if _search else None
-        if a is not None:
+        found = _quasi_static_start(config, imu, f_b, stationary_samples(config, imu, gnss), gnss,
+                                    lim)
+        if found is not None:
+            a, k_a, notes_a = found
             rec = align(config, imu.take(slice(a, None)), gnss, spec, L_b, mag,
-                        require_heading=require_heading, odometry=odometry, _search=False)
+                        require_heading=require_heading, odometry=odometry, _static=(k_a, notes_a))
             rec["notes"].insert(0, f"{why}: levelled over the quasi-static window from "
                                 f"t = {imu.time[a]:.3f} s (within alignment.search, "
                                 f"{lim.search:g} s); the run starts there")

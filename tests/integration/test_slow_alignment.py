@@ -122,6 +122,7 @@ def test_hand_held_walker_aligns_from_the_magnetometer(mount, rest):
     sim = _walker(f"pedestrian-handheld-{mount}.yaml", rest, gnss={"outages": []})
     rec, *figures = _measure(sim, _config("pedestrian-handheld", mag={"declination": "0.5 deg"}))
     assert rec["method"][-1].startswith("magnetic heading")
+    assert rec["method"][0].startswith("levelling") == rest
     _check(rec, *figures)
 
 
