@@ -44,6 +44,7 @@ __all__ = [
     "mag_format",
     "name_roles",
     "read_mcap_imu",
+    "message_convention",
     "read_table",
     "verify_format",
 ]
@@ -474,6 +475,17 @@ def read_mcap_imu(path: str | os.PathLike[str]):
         topics["gnss"] = "none"                  # several GNSS topics: inspect the IMU alone
         log = reader(path, options(topics))
     return log.imu, log.gnss, log.info
+
+
+def message_convention(info: dict | None) -> dict | None:
+    """What the IMU message type of a log defines (units, time, axes), or None for a type
+    without such a convention (insproc's own, foxglove's)."""
+    from insproc.sensors.inspect import ROS_IMU_CONVENTION
+
+    mtype = str(((info or {}).get("imu") or {}).get("type") or "")
+    if mtype.replace("/msg/", "/") == "sensor_msgs/Imu":
+        return dict(ROS_IMU_CONVENTION)
+    return None
 
 
 # ============================================================================================

@@ -533,7 +533,7 @@ def _candidate(t_i, yaw, f_h, t_g, v_n, v_e, m, dt_g, *, source, span, width, mi
         yg = np.interp(tgrid, t_g[fin], y[fin]) if fin.sum() > 1 else np.full(ng, np.nan)
         ok = near & fin[j - 1] & fin[j]
         yg[~ok] = np.nan
-        min_ov = int(max(20.0 * sig.width / h, 0.3 * np.count_nonzero(ok)))
+        min_ov = int(max(10.0 * sig.width / h, 0.3 * np.count_nonzero(ok)))
         rhos.append(_masked_ncc(xb, yg, min_ov))
     lags = np.arange(-(ni - 1), ng)
     delta = tg0 - ti0 + lags * h

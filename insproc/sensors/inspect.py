@@ -57,14 +57,17 @@ accelerations gives forward and right directly.  The sensor-to-body matrix ``C_s
 forward, right, down in sensor axes) is given by the nearest named convention (FRD, FLU, RFU,
 BRU, ...) and by the mounting angles left over.
 
-Time against GNSS (:func:`gnss_time_offset`).  The IMU yaw rate is cross-correlated with the
-GNSS course rate, and the horizontal specific-force magnitude with the GNSS horizontal
-acceleration magnitude, over every lag (FFT), then refined at the IMU rate; windows along the
-log give a clock drift.  The uncertainty is the larger of the spread of sub-estimates (each
-signal alone, each half of the log) and a delay bound from the fit residual.  From the time
-bases of both files the offset says whether the IMU is on UTC and the GNSS on GPS time (the
-GPS-UTC leap seconds, 18 s since 2017); an estimate within three sigma (at least 0.05 s) of
-the offset that the time bases imply is replaced by that exact value.
+Time against GNSS (:func:`gnss_time_offset`): the one estimator of
+:func:`insproc.sensors.clock.motion_time_offset` (which ``imu.estimate_time_offset`` uses in
+a run) over every shift of the overlap.  The IMU yaw rate about the down direction is
+cross-correlated with the GNSS course rate, with its sign (a negative peak is no match), and
+the horizontal specific-force magnitude with the GNSS horizontal acceleration; for a walker
+the heading is then matched with the course; windows along the log give a clock drift.  The
+confidence compares the peak with the correlations at every other shift and with the
+second-best peak.  From the time bases of both files the offset says whether the IMU is on
+UTC and the GNSS on GPS time (the GPS-UTC leap seconds, 18 s since 2017); an estimate within
+three sigma (at least 0.05 s) of the offset that the time bases imply is replaced by that
+exact value.
 
 Magnetometer units (:func:`decide_mag_units`): the field magnitude against the Earth's
 22-67 uT in uT, nT, gauss or mG.
@@ -89,6 +92,7 @@ from insproc.units import DEG, G0
 __all__ = [
     "DECIDED_CONFIDENCE",
     "MIN_SAMPLES",
+    "ROS_IMU_CONVENTION",
     "Finding",
     "GnssMotion",
     "Inspection",
@@ -129,8 +133,9 @@ TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 #: Gyro units (rates) and their factor to rad/s; increments use rad and deg.
 GYRO_UNITS = {"rad/s": 1.0, "deg/s": DEG, "deg/h": DEG / 3600.0}
 INCREMENT_GYRO_UNITS = {"rad/s": "rad", "deg/s": "deg", "deg/h": "deg"}
-#: Speeds of a car in turns [m/s]: the speed implied by a_lat / omega must fall in here.
-TURN_SPEED_RANGE = (1.5, 45.0)
+#: Speeds of a platform in turns [m/s] (a walker or a rover from 0.5, a car up to 45): the
+#: speed implied by a_lat / omega must fall in here.
+TURN_SPEED_RANGE = (0.5, 45.0)
 #: Peak angular rates of a vehicle in motion [rad/s] (log-normal centre and spread factor).
 PEAK_RATE_RAD_S = (0.5, 6.0)
 #: Per-sample gyro noise of a real IMU at rest [rad/s] (navigation grade .. MEMS on an engine).
@@ -891,6 +896,10 @@ class GnssMotion:
     height: float
     interval: float
     from_positions: bool = False
+    L_a: np.ndarray | None = None
+    lambda_a: np.ndarray | None = None
+    v_ea_n: np.ndarray | None = None
+    course: np.ndarray | None = None
 
     @property
     def a_horizontal(self) -> np.ndarray:
@@ -944,227 +953,109 @@ def gnss_motion(time, L_a, lambda_a, h_a, v_ea_n=None) -> GnssMotion:
     a_along = np.gradient(speed, t)
     return GnssMotion(t, speed, rate, a_along, speed * rate, float(np.median(L)),
                       float(np.median(h)), float(np.median(np.diff(t))),
-                      from_positions=not given)
-
-
-def _bin_means(t: np.ndarray, x: np.ndarray, t0: float, h: float, nbins: int) -> np.ndarray:
-    idx = np.floor((t - t0) / h).astype(np.int64)
-    ok = (idx >= 0) & (idx < nbins)
-    s = np.bincount(idx[ok], weights=x[ok], minlength=nbins)
-    c = np.bincount(idx[ok], minlength=nbins)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out = s / c
-    fill = np.isnan(out)
-    if fill.any() and (~fill).any():
-        out[fill] = np.interp(np.flatnonzero(fill), np.flatnonzero(~fill), out[~fill])
-    return out
-
-
-def _smooth(x: np.ndarray, width: int) -> np.ndarray:
-    if width <= 1:
-        return x
-    k = np.ones(width) / width
-    return np.convolve(x, k, mode="same")
-
-
-def _ncc_all_lags(x: np.ndarray, y: np.ndarray, min_overlap: int) -> tuple[np.ndarray, np.ndarray]:
-    """Normalised cross-correlation of x (IMU grid) and y (GNSS grid) at every integer lag L,
-    pairing x[i] with y[i + L]: (lags, rho)."""
-    nx, ny = x.size, y.size
-    x = x - x.mean()
-    y = y - y.mean()
-    nfft = 1 << math.ceil(math.log2(nx + ny))
-    X = np.fft.rfft(x, nfft)
-    Y = np.fft.rfft(y, nfft)
-    c = np.fft.irfft(np.conj(X) * Y, nfft)           # c[L] = sum_i x[i] y[i + L]
-    lags = np.arange(-(nx - 1), ny)
-    c = np.concatenate([c[nfft - (nx - 1):], c[:ny]]) if nx > 1 else c[:ny]
-    cx = np.concatenate([[0.0], np.cumsum(x * x)])
-    cy = np.concatenate([[0.0], np.cumsum(y * y)])
-    lo_i = np.maximum(0, -lags)                       # overlap of i: [lo_i, hi_i)
-    hi_i = np.minimum(nx, ny - lags)
-    n_ov = hi_i - lo_i
-    ok = n_ov >= min_overlap
-    ex = cx[np.clip(hi_i, 0, nx)] - cx[np.clip(lo_i, 0, nx)]
-    ey = cy[np.clip(hi_i + lags, 0, ny)] - cy[np.clip(lo_i + lags, 0, ny)]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rho = np.where(ok & (ex > 0) & (ey > 0), c / np.sqrt(ex * ey), np.nan)
-    return lags, rho
-
-
-def _fine_rho(t_i: np.ndarray, x: np.ndarray, t_g: np.ndarray, y: np.ndarray,
-              delta: float) -> float:
-    """Correlation of x(t_i) with y interpolated at t_i + delta (t_i increasing)."""
-    lo = int(np.searchsorted(t_i, t_g[0] - delta, side="left"))
-    hi = int(np.searchsorted(t_i, t_g[-1] - delta, side="right"))
-    n = hi - lo
-    if n < 20:
-        return float("nan")
-    a = x[lo:hi]
-    b = np.interp(t_i[lo:hi] + delta, t_g, y)
-    sa, sb = float(a.sum()), float(b.sum())
-    cov = float(a @ b) - sa * sb / n
-    va = float(a @ a) - sa * sa / n
-    vb = float(b @ b) - sb * sb / n
-    return cov / math.sqrt(va * vb) if va > 0 and vb > 0 else float("nan")
+                      from_positions=not given, L_a=L, lambda_a=lam,
+                      v_ea_n=np.asarray(v_ea_n, float) if given else None, course=course)
 
 
 def gnss_time_offset(t_imu_s: np.ndarray, yaw_rate: np.ndarray, f_horizontal: np.ndarray,
-                     gm: GnssMotion, *, windows: bool = True) -> dict:
-    """Offset (and drift) of the IMU clock against GNSS time from the motion of both.
+                     gm: GnssMotion, *, windows: bool = True,
+                     f_vertical: np.ndarray | None = None):
+    """Offset (and drift) of the IMU clock against GNSS time from the motion of both: the
+    estimator of :func:`insproc.sensors.clock.motion_time_offset` over every shift of the
+    overlap (a tick clock's or another time base's offset is unknown).
 
     Parameters
     ----------
     t_imu_s : (n,) ndarray
         IMU times [s] on its own clock.
     yaw_rate : (n,) ndarray
-        Angular rate about the down axis, any units (only its shape is used).
+        Angular rate about the down axis (positive turning right), any units.
     f_horizontal : (n,) ndarray
         Norm of the horizontal specific force [m/s^2].
     gm : GnssMotion
+        With its positions (and velocities) (:func:`gnss_motion`).
     windows : bool
         Also estimate the offset in five windows along the log (the drift).
+    f_vertical : (n,) ndarray, optional
+        Specific force along the down axis (a walker's gait is told by it).
 
     Returns
     -------
     dict
-        ``offset`` (``t_gnss = offset + t_imu``) [s], ``rho`` (peak correlation),
-        ``second`` (best correlation more than 3 s away), ``sigma`` [s], and when a drift is
-        measurable ``drift`` (``t_gnss = offset0 + (1 + drift) t_imu``), ``offset0``,
-        ``drift_sigma``, ``windows`` [(t_imu, offset)].
+        ``offset`` (``t_gnss = offset + t_imu``) [s] or None, ``rho`` (peak correlation),
+        ``second`` (best correlation beyond the peak's lobe), ``sigma`` [s], ``confidence``,
+        and when a drift is measurable ``drift`` (``t_gnss = offset0 + (1 + drift) t_imu``),
+        ``offset0``, ``drift_sigma``; ``windows`` [(t_imu, offset)]; ``estimate``: the
+        :class:`~insproc.sensors.clock.ClockOffset` itself.
     """
-    h = float(min(0.1, max(0.02, gm.interval / 4.0)))
-    ti0, ti1 = float(t_imu_s[0]), float(t_imu_s[-1])
-    tg0, tg1 = float(gm.time[0]), float(gm.time[-1])
-    ni = int((ti1 - ti0) / h)
-    ng = int((tg1 - tg0) / h)
-    if ni < 50 or ng < 50:
-        return {"offset": None, "rho": 0.0, "second": 0.0, "sigma": None}
-    width = max(1, round(gm.interval / h))
-    xr = _smooth(_bin_means(t_imu_s, yaw_rate, ti0, h, ni), 2 * width)
-    xa = _smooth(_bin_means(t_imu_s, f_horizontal, ti0, h, ni), 2 * width)
-    tgrid = tg0 + h * np.arange(ng)
-    yr = _smooth(np.interp(tgrid, gm.time, gm.course_rate), width)
-    ya = _smooth(np.interp(tgrid, gm.time, gm.a_horizontal), width)
-    min_ov = int(min(ni, ng, max(30.0 / h, 0.3 * min(ni, ng))))
-    lags, rho_r = _ncc_all_lags(xr, yr, min_ov)
-    _, rho_a = _ncc_all_lags(xa, ya, min_ov)
-    both = np.vstack([np.abs(rho_r), rho_a])
-    valid = np.isfinite(both)
-    with np.errstate(invalid="ignore"):
-        rho = np.where(valid, both, 0.0).sum(axis=0) / valid.sum(axis=0)
-    if not np.any(np.isfinite(rho)):
-        return {"offset": None, "rho": 0.0, "second": 0.0, "sigma": None}
-    k = int(np.nanargmax(rho))
-    peak = float(rho[k])
-    far = np.abs(lags - lags[k]) * h > 3.0
-    second = float(np.nanmax(rho[far])) if np.any(far & np.isfinite(rho)) else 0.0
-    # an IMU bin is centred half a step after its start; the GNSS grid is sampled at its points
-    delta0 = tg0 - ti0 + lags[k] * h - 0.5 * h
-    sign = 1.0 if np.nan_to_num(rho_r[k]) >= 0 else -1.0
-    # refinement at the IMU rate, both IMU signals averaged over a GNSS interval first
-    t_g = gm.time
-    a_h = gm.a_horizontal
-    n_av = max(1, round(gm.interval / float(max(np.median(np.diff(t_imu_s)), 1e-9))))
-    step = max(1, n_av // 5)                      # smoothed over n_av: keep 5 per interval
-    t_d = t_imu_s[::step]
-    w_r = _smooth(yaw_rate * sign, n_av)[::step]
-    f_h = _smooth(f_horizontal, n_av)[::step]
+    from insproc.sensors.clock import motion_time_offset
 
-    def score2(d: float, part: tuple | None = None, use: tuple = (True, True)) -> float:
-        tt, wr, fh = part if part is not None else (t_d, w_r, f_h)
-        vals = []
-        if use[0]:
-            vals.append(_fine_rho(tt, wr, t_g, gm.course_rate, d))
-        if use[1]:
-            vals.append(_fine_rho(tt, fh, t_g, a_h, d))
-        vals = [v for v in vals if np.isfinite(v)]
-        return float(np.mean(vals)) if vals else float("nan")
-
-    def refine(center: float, half_width: float, n: int, **kw) -> float | None:
-        """Best offset in center +- half_width: a grid of n, then a finer one, then a
-        parabola through the best three."""
-        best = None
-        for width, count in ((half_width, n), (2.0 * half_width / (n - 1), 11)):
-            ds = (center if best is None else best) + np.linspace(-width, width, count)
-            v = np.array([score2(d, **kw) for d in ds])
-            if not np.any(np.isfinite(v)):
-                return None
-            j = int(np.nanargmax(v))
-            best = float(ds[j])
-        if 0 < j < count - 1 and np.all(np.isfinite(v[j - 1:j + 2])):
-            y0, y1, y2 = v[j - 1:j + 2]
-            den = y0 - 2 * y1 + y2
-            if den < 0:
-                best += 0.5 * (y0 - y2) / den * (ds[1] - ds[0])
-        refine.peak = float(np.nanmax(v))
-        return best
-
-    delta = refine(float(delta0), 2 * h, 41)
-    if delta is None:
-        delta = float(delta0)
-    # uncertainty: the spread of sub-estimates (each signal alone, each half of the overlap)
-    subs = [refine(delta, 1.0, 21, use=(True, False)), refine(delta, 1.0, 21, use=(False, True))]
-    mid = 0.5 * (max(ti0, tg0 - delta) + min(ti1, tg1 - delta))
-    for sel in (t_d < mid, t_d >= mid):
-        if sel.sum() > 20:
-            subs.append(refine(delta, 1.0, 21, part=(t_d[sel], w_r[sel], f_h[sel])))
-    subs = [x for x in subs if x is not None]
-    spread = float(np.std(subs) / math.sqrt(2.0)) if len(subs) >= 2 else 0.0
-    # and the delay bound of each signal from the residual of the fit (noise of the GNSS
-    # signal against the slope of the IMU one), with the GNSS noise counted as correlated
-    # over 3 epochs (10 when differentiated from positions, whose errors are correlated and
-    # smoothed over 3 s)
-    corr = 10.0 if gm.from_positions else 3.0
-    info = 0.0
-    for x, y in ((w_r, gm.course_rate), (f_h, gm.a_horizontal)):
-        tt = t_g - delta
-        ok = (tt >= t_d[0]) & (tt <= t_d[-1])
-        if ok.sum() < 10:
-            continue
-        xi = np.interp(tt[ok], t_d, x)
-        dx = np.interp(tt[ok], t_d, np.gradient(x, t_d))
-        A = np.column_stack([xi, np.ones_like(xi)])
-        coef, *_ = np.linalg.lstsq(A, y[ok], rcond=None)
-        res = y[ok] - A @ coef
-        slope2 = float(np.sum((coef[0] * dx) ** 2))
-        if slope2 > 0:
-            info += slope2 / (corr * max(float(np.var(res)), 1e-300))
-    crlb = 1.0 / math.sqrt(info) if info > 0 else float("inf")
-    out: dict = {"offset": delta, "rho": peak, "second": second,
-                 "sigma": float(max(0.01, 0.1 * gm.interval, spread, min(crlb, 10.0))),
-                 "signal_sign": sign, "sub_offsets": subs}
-    # drift: the offset in windows along the log
-    overlap0 = max(ti0, tg0 - delta)
-    overlap1 = min(ti1, tg1 - delta)
-    if windows and overlap1 - overlap0 >= 200.0:
-        edges = np.linspace(overlap0, overlap1, 6)
-        wins = []
-        for a, b in itertools.pairwise(edges):
-            sel = (t_d >= a) & (t_d < b)
-            part = (t_d[sel], w_r[sel], f_h[sel])
-            dj = refine(delta, 0.5, 21, part=part)
-            if dj is None or refine.peak < 0.5:
-                continue
-            wins.append((0.5 * (a + b), dj))
-        out["windows"] = wins
-        if len(wins) >= 3:
-            tw = np.array([w[0] for w in wins])
-            dw = np.array([w[1] for w in wins])
-            A = np.column_stack([np.ones_like(tw), tw - tw.mean()])
-            coef, *_ = np.linalg.lstsq(A, dw, rcond=None)
-            res = dw - A @ coef
-            dof = max(1, tw.size - 2)
-            s2 = float(res @ res) / dof
-            cov = s2 * np.linalg.inv(A.T @ A)
-            drift = float(coef[1])
-            drift_sd = float(math.sqrt(max(cov[1, 1], 0.0)))
-            if abs(drift) > 20e-6 and abs(drift) > 4 * drift_sd:
-                out["drift"] = drift
-                out["drift_sigma"] = drift_sd
-                out["offset0"] = float(coef[0] - drift * tw.mean())
-                out["sigma"] = float(max(0.005, math.sqrt(s2)))
+    if gm.L_a is None and gm.v_ea_n is None:
+        raise ValueError("gnss_time_offset needs a GnssMotion from gnss_motion (positions)")
+    est = motion_time_offset(t_imu_s, yaw_rate, f_horizontal, gm.time, gm.L_a, gm.lambda_a,
+                             gm.v_ea_n, max_shift=None, drift=windows, f_vertical=f_vertical)
+    out: dict = {"offset": est.offset, "rho": est.correlation, "second": est.second,
+                 "sigma": est.sigma, "confidence": est.confidence, "estimate": est}
+    if windows:
+        out["windows"] = list(est.windows)
+    if est.drift is not None:
+        out.update(drift=est.drift, drift_sigma=est.drift_sigma, offset0=est.offset0)
     return out
+
+
+def _course_ratio(t_s: np.ndarray, yaw: np.ndarray, gm: GnssMotion, offset: float,
+                  min_speed: float, span: float = 2.0) -> float | None:
+    """IMU heading change over GNSS course change [file units per rad]: the yaw rate
+    integrated over ``span`` against the course change over the same epochs (least squares
+    of the heading change on the course change would be diluted by the GNSS noise; the
+    course change on the heading change is not), over the moving epochs; None without
+    turns."""
+    if gm.course is None:
+        return None
+    t_g = gm.time - offset
+    psi = np.concatenate([[0.0], np.cumsum(0.5 * (yaw[1:] + yaw[:-1]) * np.diff(t_s))])
+    ok = (t_g > t_s[0]) & (t_g < t_s[-1]) & (gm.speed >= min_speed)
+    j = np.searchsorted(gm.time, gm.time + span - 0.25 * gm.interval)
+    valid = j < gm.time.size
+    i_idx = np.flatnonzero(valid & ok)
+    j_idx = j[i_idx]
+    good = ok[j_idx] & (np.abs(gm.time[j_idx] - gm.time[i_idx] - span) < 0.6 * gm.interval + 1e-9)
+    i_idx, j_idx = i_idx[good], j_idx[good]
+    if i_idx.size < 10:
+        return None
+    d_chi = np.angle(np.exp(1j * (gm.course[j_idx] - gm.course[i_idx])))
+    d_psi = np.interp(t_g[j_idx], t_s, psi) - np.interp(t_g[i_idx], t_s, psi)
+    if np.count_nonzero(np.abs(d_chi) > 0.2) < 3 or float(d_psi @ d_psi) <= 0:
+        return None
+    k = float(d_psi @ d_chi) / float(d_psi @ d_psi)
+    return 1.0 / k if k > 0 else None
+
+
+def _tilt_ratio(w_rate: np.ndarray, f_si: np.ndarray, size: int, dt: float,
+                moving: np.ndarray) -> tuple[float | None, float | None]:
+    """The gyro rates against the rate at which the gravity direction turns in the sensor
+    axes (``du/dt = -omega x u`` for the specific-force direction ``u`` while the
+    accelerations are small): (file units per rad/s, correlation), from 0.5 s blocks in
+    motion; (None, correlation or None) when the sensor hardly tilts."""
+    fm, _ = _block_stats(f_si, size)
+    wm, _ = _block_stats(w_rate, size)
+    if fm.shape[0] < 8 or moving.size != fm.shape[0]:
+        return None, None
+    u = fm / np.maximum(np.linalg.norm(fm, axis=1), 1e-300)[:, None]
+    du = (u[2:] - u[:-2]) / (2.0 * size * dt)
+    pred = -np.cross(wm[1:-1], u[1:-1])
+    sel = moving[1:-1] & moving[2:] & moving[:-2]
+    if sel.sum() < 10:
+        return None, None
+    a, b = pred[sel].ravel(), du[sel].ravel()
+    if float(a @ a) <= 0 or float(b @ b) <= 0:
+        return None, None
+    rho = float(a @ b / math.sqrt(float(a @ a) * float(b @ b)))
+    # the gravity direction must turn by more than its noise: 1 deg/s at least
+    if float(np.sqrt(np.mean(b * b))) < math.radians(1.0) or rho <= 0:
+        return None, rho
+    k = float(a @ b) / float(a @ a)               # rad/s per file unit
+    return (1.0 / k if k > 0 else None), rho
 
 
 # ============================================================================================
@@ -1174,7 +1065,8 @@ def gnss_time_offset(t_imu_s: np.ndarray, yaw_rate: np.ndarray, f_horizontal: np
 def decide_gyro_units(*, static_mean: np.ndarray | None, static_sd: float | None,
                       static_count: int, peak_motion: float | None,
                       turn_speed_raw: float | None, turn_rho: float | None,
-                      gnss_ratio: float | None, down: np.ndarray | None = None,
+                      gnss_ratio: float | None, tilt_ratio: float | None = None,
+                      tilt_rho: float | None = None, down: np.ndarray | None = None,
                       latitude: float | None = None, increments: bool = False,
                       unit_hint: str | None = None) -> Finding:
     """Gyro units from the evidence of the module docstring.
@@ -1194,7 +1086,10 @@ def decide_gyro_units(*, static_mean: np.ndarray | None, static_sd: float | None
     turn_rho : float or None
         Correlation of ``a_lat`` with ``omega_d`` over the turns.
     gnss_ratio : float or None
-        IMU yaw rate over GNSS course rate [file units per rad].
+        IMU heading change over GNSS course change [file units per rad].
+    tilt_ratio, tilt_rho : float or None
+        Gyro rates over the rate at which the gravity direction turns in the sensor axes
+        [file units per rad/s], and the correlation of the two.
     down : (3,) ndarray, optional
         Down direction in sensor axes (with ``latitude``: the vertical Earth-rate check).
     latitude : float, optional
@@ -1230,6 +1125,13 @@ def decide_gyro_units(*, static_mean: np.ndarray | None, static_sd: float | None
             scores[u] += 2.0 * _log_ratio_score(gnss_ratio * f, 1.0, 1.25)
         ev.append(f"yaw rate / GNSS course rate = {gnss_ratio:.4g} (1 for rad/s, "
                   f"{1 / DEG:.4g} for deg/s)")
+    if tilt_ratio is not None and tilt_rho is not None and tilt_rho >= 0.5:
+        for u, f in GYRO_UNITS.items():
+            scores[u] += _log_ratio_score(tilt_ratio * f, 1.0, 1.5)
+        ev.append(f"gyro rate / rate at which the gravity direction turns in the sensor axes = "
+                  f"{tilt_ratio:.4g} (correlation {tilt_rho:.2f}; 1 for rad/s, "
+                  f"{1 / DEG:.4g} for deg/s)")
+    motion = dict(scores)                 # what the motion says, before the rest periods
     if static_mean is not None and static_sd is not None and static_count > 0:
         m_raw = float(np.linalg.norm(static_mean))
         se_raw = static_sd / math.sqrt(max(static_count / 10.0, 1.0))
@@ -1261,10 +1163,22 @@ def decide_gyro_units(*, static_mean: np.ndarray | None, static_sd: float | None
         ev.append(f"static mean {m_raw:.4g} (file units) against the Earth rate "
                   f"{earth.OMEGA_IE:.4g} rad/s = {earth.OMEGA_IE / DEG:.4g} deg/s: "
                   + "; ".join(parts))
+    static = {u: scores[u] - motion[u] for u in scores}
     if static_sd is not None and static_sd > 0:
         for u, f in GYRO_UNITS.items():
             scores[u] += 0.5 * _range_score(static_sd * f, *GYRO_NOISE_RANGE, per_decade2=4.0)
         ev.append(f"noise at rest {static_sd:.3g} (file units)")
+    # the rest periods compare a bias-laden mean with the Earth rate; the motion measures the
+    # scale itself: when they disagree, the motion decides and the report says so
+    m_best = max(motion, key=motion.get)
+    s_best = max(static, key=static.get)
+    m_gap = motion[m_best] - max(v for k, v in motion.items() if k != m_best)
+    s_gap = static[s_best] - max(v for k, v in static.items() if k != s_best)
+    if m_best != s_best and m_gap >= 2.0 and s_gap > 0.0:
+        for u in scores:
+            scores[u] -= static[u]
+        ev.append(f"the motion says {m_best}, the rest periods {s_best} (a gyro bias that "
+                  "happens to be near the Earth rate in the other unit): the motion decides")
     if unit_hint in scores:
         scores[unit_hint] += 1.0
         ev.append(f"the header names {unit_hint}")
@@ -1606,7 +1520,7 @@ def _clean_rows(time_raw, gyro_raw, accel_raw):
 def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
                 gnss: GnssMotion | None = None, gnss_time_base: Finding | None = None,
                 gnss_check: GnssMotion | None = None, hints: dict | None = None, reference_unix_s: float | None = None,
-                roles: Roles | None = None) -> Inspection:
+                roles: Roles | None = None, convention: dict | None = None) -> Inspection:
     """Inspect IMU samples of unknown units, kind, clock and axes.
 
     Parameters
@@ -1630,6 +1544,9 @@ def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
         "Now" for the time-base plausibility [Unix s].
     roles : Roles, optional
         Kept in the result.
+    convention : dict, optional
+        What the message type defines (:data:`ROS_IMU_CONVENTION`): those findings are
+        facts (confidence 1, the convention as the reason) and the data only cross-check them.
 
     Returns
     -------
@@ -1734,9 +1651,10 @@ def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
         yaw_all = (w_rate - (w_static if w_static is not None else 0.0)) @ d_guess
         fh_all = f_si - np.outer(f_si @ d_guess, d_guess)
         fh_norm = np.linalg.norm(fh_all, axis=1)
-        offset_info = gnss_time_offset(t_s, yaw_all, fh_norm, gnss)
-        if offset_info.get("offset") is not None and offset_info["rho"] > 0.4:
-            delta = offset_info["offset"]
+        offset_info = gnss_time_offset(t_s, yaw_all, fh_norm, gnss,
+                                       f_vertical=f_si @ d_guess)["estimate"]
+        if offset_info.offset is not None and offset_info.confidence >= 0.5:
+            delta = offset_info.offset
             # regression of the horizontal specific force on the GNSS accelerations
             t_g = gnss.time - delta
             ok = (t_g > t_s[0] + 1) & (t_g < t_s[-1] - 1) & (gnss.speed > 0.5)
@@ -1774,24 +1692,17 @@ def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
             if w_sd is not None and peak < 5 * w_sd:
                 peak = None
     gnss_ratio = None
-    if gnss is not None and offset_info is not None and offset_info.get("offset") is not None \
-            and offset_info["rho"] > 0.4 and d_guess is not None:
-        t_g = gnss.time - offset_info["offset"]
-        ok = (t_g > t_s[0] + 1) & (t_g < t_s[-1] - 1) & (gnss.speed > 3.0)
-        if ok.sum() >= 10:
-            yaw = (w_rate - (w_static if w_static is not None else 0.0)) @ d_guess
-            half = 0.5 * gnss.interval
-            i0 = np.searchsorted(t_s, t_g[ok] - half)
-            i1 = np.searchsorted(t_s, t_g[ok] + half)
-            c = np.concatenate([[0.0], np.cumsum(yaw)])
-            yg = (c[i1] - c[i0]) / np.maximum(i1 - i0, 1)
-            cr = gnss.course_rate[ok]
-            if float(cr @ cr) > 0 and np.percentile(np.abs(cr), 95) > 0.02:
-                gnss_ratio = abs(float((yg @ cr) / (cr @ cr)))
+    if gnss is not None and offset_info is not None and offset_info.offset is not None \
+            and offset_info.confidence >= 0.5 and d_guess is not None:
+        yaw = (w_rate - (w_static if w_static is not None else 0.0)) @ d_guess
+        gnss_ratio = _course_ratio(t_s, yaw, gnss, offset_info.offset,
+                                   offset_info.min_speed or 3.0)
+    tilt = _tilt_ratio(w_rate - (w_static if w_static is not None else 0.0), f_si, size, dt,
+                       moving)
     findings["gyro_units"] = decide_gyro_units(
         static_mean=w_static, static_sd=w_sd_axis, static_count=int(static.sum()) * size,
         peak_motion=peak, turn_speed_raw=ax["turn"]["speed_raw"], turn_rho=ax["turn"]["rho"],
-        gnss_ratio=gnss_ratio, down=d_guess,
+        gnss_ratio=gnss_ratio, tilt_ratio=tilt[0], tilt_rho=tilt[1], down=d_guess,
         latitude=gnss.latitude if gnss is not None else None,
         increments=kind == "increment", unit_hint=hints.get("gyro_unit"))
 
@@ -1802,27 +1713,33 @@ def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
     offset = 0.0
     t_scale = scale
     if offset_info is not None:
-        if offset_info.get("offset") is None:
-            findings["gnss_time_offset"] = Finding(None, 0.0, "the IMU and GNSS logs share no "
-                                                   "motion to correlate")
+        if offset_info.offset is None:
+            findings["gnss_time_offset"] = Finding(
+                None, 0.0, "the IMU and GNSS logs share no motion to correlate"
+                + (f" ({offset_info.note})" if offset_info.note else ""))
         else:
-            rho, second = offset_info["rho"], offset_info["second"]
-            conf = float(np.clip((rho - 0.3) / 0.4, 0, 1) * np.clip((rho - second) / 0.2, 0, 1))
-            ev = (f"the IMU yaw rate and horizontal specific force match the GNSS course rate "
-                  f"and horizontal acceleration best (correlation {rho:.2f}, next best "
-                  f"{second:.2f} more than 3 s away) at t_gnss = t_imu + "
-                  f"{offset_info['offset']:.4f} s (+- {offset_info['sigma']:.3f} s)")
-            if offset_info.get("signal_sign", 1.0) < 0:
-                ev += "; the yaw rate correlates negatively with the course rate"
-            if gnss_check is not None:
-                chk = gnss_time_offset(t_s, yaw_all, fh_norm, gnss_check, windows=False)
-                if chk.get("offset") is not None and chk["rho"] >= 0.6:
-                    diff = chk["offset"] - offset_info["offset"]
-                    ev += (f"; from the GNSS positions alone {chk['offset']:.4f} +- "
-                           f"{chk['sigma']:.3f} s (correlation {chk['rho']:.2f})")
-                    if abs(diff) > 3.0 * math.hypot(chk["sigma"], offset_info["sigma"]):
-                        ev += (f": {diff:+.3f} s from the estimate with the file's velocities, "
-                               "which may lag (or lead) the positions")
+            oi = offset_info
+            conf = oi.confidence
+            ev = (f"the IMU yaw rate matches the GNSS course rate"
+                  + (" (and the horizontal specific force the track acceleration)"
+                     if len(oi.weights) > 1 and oi.weights[1] > 0 else "")
+                  + f", from the GNSS {oi.source}, with a positive correlation {oi.correlation:.2f} "
+                  f"(next best {oi.second:.2f} more than {oi.exclusion:.3g} s away; "
+                  f"{oi.z:.1f} sd above the correlations at other shifts; GNSS epochs at "
+                  f"{oi.min_speed:.2g} m/s or more) at t_gnss = t_imu + {oi.offset:.4f} s "
+                  f"(+- {oi.sigma:.3f} s")
+            ev += ", heading against course)" if oi.method.startswith("heading") else ")"
+            for src, o_off, o_sig, o_conf in oi.others:
+                if o_conf >= DECIDED_CONFIDENCE:
+                    diff = o_off - oi.offset
+                    ev += f"; from the GNSS {src} {o_off:.4f} +- {o_sig:.3f} s"
+                    if abs(diff) > 3.0 * math.hypot(o_sig, oi.sigma):
+                        ev += (f": {diff:+.3f} s from it (a receiver's velocities may lag, or "
+                               "lead, its positions)")
+            offset_info = {"offset": oi.offset, "sigma": oi.sigma, "windows": list(oi.windows)}
+            if oi.drift is not None:
+                offset_info.update(drift=oi.drift, drift_sigma=oi.drift_sigma,
+                                   offset0=oi.offset0)
             value: dict = {"offset": offset_info["offset"], "scale": 1.0}
             gu, nominal = _gps_utc_finding(tb, gnss_time_base, float(t_s[0]),
                                            offset_info["offset"], conf)
@@ -1901,8 +1818,72 @@ def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
         units["gyro"] = g_unit or "rad/s"
         units["accel"] = a_unit
     axes_value = ax["axes"].value if ax["axes"].value is not None else "FRD"
+    if convention is not None:
+        findings, units, kind, axes_value = _apply_convention(convention, findings, units,
+                                                              kind, axes_value, float(t_s[0]))
     return Inspection(findings, roles, kind, units, float(t_scale), float(offset), axes_value,
                       ax.get("C_s_b"), ax.get("euler_deg"), periods_out)
+
+
+#: What a sensor_msgs/Imu message is by definition (REP-103, REP-145): rates in rad/s,
+#: specific force in m/s^2, header stamps in Unix time, the message frame x forward, y left,
+#: z up (the reader turns it into FRD, or takes the log's transform base_link -> frame).
+ROS_IMU_CONVENTION = {"reason": "sensor_msgs/Imu convention (REP-103, REP-145)",
+                      "kind": "rate", "gyro": "rad/s", "accel": "m/s^2", "time_unit": "s",
+                      "time_base": "unix", "axes": "FLU"}
+
+
+def _apply_convention(conv: dict, findings: dict, units: dict, kind: str, axes_value,
+                      t0_s: float):
+    """The findings a message convention fixes, each with what the data said beside it."""
+    why = conv.get("reason", "the message convention")
+    out = dict(findings)
+
+    def fact(name: str, value, text: str) -> None:
+        seen = findings.get(name)
+        ev = f"{why}: {text}"
+        if seen is not None:
+            agree = seen.value == value or (isinstance(seen.value, dict)
+                                            and seen.value.get("unit") == value)
+            ev += (f"; the data agree ({seen.value}, confidence {seen.confidence:.2f})" if agree
+                   else f"; the data alone said {seen.value} (confidence "
+                        f"{seen.confidence:.2f}): {seen.evidence}")
+        out[name] = Finding(value, 1.0, ev)
+
+    if "kind" in conv:
+        fact("kind", conv["kind"], "angular rates and linear accelerations")
+        kind = conv["kind"]
+    if "gyro" in conv:
+        fact("gyro_units", conv["gyro"], "angular_velocity in rad/s")
+        units = {**units, "gyro": conv["gyro"]}
+        units.pop("dtheta", None)
+    if "accel" in conv:
+        fact("accel_units", conv["accel"], "linear_acceleration in m/s^2")
+        units = {**units, "accel": conv["accel"]}
+        units.pop("dvel", None)
+    if "time_unit" in conv:
+        seen = findings.get("time_unit")
+        out["time_unit"] = Finding({"unit": conv["time_unit"], "scale": 1.0}, 1.0,
+                                   f"{why}: header stamps in seconds and nanoseconds"
+                                   + (f"; the data: {seen.evidence}" if seen else ""))
+    if "time_base" in conv:
+        if t0_s >= 946684800.0:                    # 2000-01-01: a wall clock
+            fact("time_base", conv["time_base"], f"header stamps in Unix time (UTC), from "
+                 f"{_unix_date(t0_s)}")
+        else:
+            fact("time_base", "relative", f"header stamps in Unix time, but these start at "
+                 f"{t0_s:.3f} s: a simulated clock (ROS use_sim_time)")
+    if "axes" in conv:
+        fact("axes", conv["axes"], "the message frame is x forward, y left, z up (FLU); the "
+             "reader turns it into the body frame FRD, or takes the log's transform from "
+             "base_link to it when the log has one")
+        axes_value = conv["axes"]
+        for name in ("down", "forward"):
+            f = findings.get(name)
+            if f is not None and not f.decided:
+                out[name] = Finding(f.value, 1.0, f"{why} fixes the axes; the data alone: "
+                                    + f.evidence, f.alternatives)
+    return out, units, kind, axes_value
 
 
 def _gps_utc_finding(imu_base: Finding, gnss_base: Finding | None, t0_imu: float,

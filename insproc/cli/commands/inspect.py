@@ -53,8 +53,10 @@ def inspect_command(log: str, gnss_file: str | None, rate_hz: float | None,
         raise DataError(f"{log!r} is a directory, not a log", source=log,
                         hint="give a CSV log, an MCAP file or a ROS bag")
     table = None
+    convention = None
     if mcap:
-        imu, mcap_gnss, _ = sniff.read_mcap_imu(log)
+        imu, mcap_gnss, info = sniff.read_mcap_imu(log)
+        convention = sniff.message_convention(info)
         if gnss_data is None and mcap_gnss is not None:
             gnss_data = mcap_gnss
     if gnss_data is not None:
@@ -69,7 +71,7 @@ def inspect_command(log: str, gnss_file: str | None, rate_hz: float | None,
         if mcap:
             result = ins.inspect_imu(imu.time, imu.gyro, imu.accel, rate_hz=rate_hz,
                                      gnss=gnss_motion, gnss_time_base=gnss_base,
-                                     gnss_check=gnss_check)
+                                     gnss_check=gnss_check, convention=convention)
         else:
             table = sniff.read_table(log)
             roles, hints = sniff.name_roles(table.names)
