@@ -14,7 +14,10 @@ Reference field
     (as ``mag.declination_source`` says), the intensity and the inclination the samples are
     tested against.  Otherwise the declination is ``mag.declination`` and the intensity and
     inclination are learned: measured over the initial window, then followed slowly by the
-    accepted samples (``ahrs.field_learning_time``).
+    accepted samples (``ahrs.field_learning_time``).  A direction-only magnetometer (unit
+    vectors, :attr:`insproc.timeseries.MagData.direction_only`) is given the reference
+    intensity (or :data:`NOMINAL_INTENSITY_T`), so that ``mag.sigma`` weighs it as a field:
+    its heading and dip are used, its magnitude tests nothing.
 Gyro-bias start
     The gyro biases start from the mean angular rate of the still window at the start of
     the log when there is one: flagged at rest by the alignment's stationary test (the
