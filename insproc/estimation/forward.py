@@ -33,7 +33,8 @@ from insproc.errors import NumericalError
 from insproc.estimation import measurements as meas
 from insproc.estimation.adaptive import AdaptiveNoise
 from insproc.estimation.noise_floor import FloorCheck
-from insproc.estimation.pedestrian import PedestrianSettings, StanceConstraints
+from insproc.estimation.pedestrian import (PedestrianSettings, StanceConstraints, StepSpeedAiding,
+                                           StepSpeedData)
 from insproc.estimation.correction import lever_arm_update
 from insproc.estimation.history import NOMINAL, HistoryBuffer, MemoryStore
 from insproc.estimation.propagation import (advance_plain, core_noise, feed_back,
@@ -598,6 +599,7 @@ def run_forward(
     zero_ref = None
     stance = StanceConstraints(settings.pedestrian) \
         if settings.pedestrian is not None and settings.pedestrian.active else None
+    step_aid = StepSpeedAiding(odometry) if isinstance(odometry, StepSpeedData) else None
     cur = 0
     progress_every = max(1, events.size // 200)
 
@@ -829,9 +831,12 @@ def run_forward(
                     used = odo_used & np.isfinite(v_j)
                     so = np.array(so, dtype=float)
                     so[used] = floors.apply(odo_kind, so[used], speed)
-            m = meas.odometry_velocity(vel, C, w_b, C_b_v, l_bv, odometry.v_b[j], so, lay,
-                                       settings.odometry_components,
-                                       scale_factor=odo_k)
+            if step_aid is not None:                          # PDR strides: a mean speed
+                m = step_aid.measure(j, t, o_vel, o_C, ob, e, so, P, lay)
+            else:
+                m = meas.odometry_velocity(vel, C, w_b, C_b_v, l_bv, odometry.v_b[j], so, lay,
+                                           settings.odometry_components,
+                                           scale_factor=odo_k)
             x, P, updated = _apply(x, P, m, settings.gate_probability, odometry.time[j], innov,
                                    updated, adapt)
         # 4. closed-loop feedback (eqs. 91-93)

@@ -18,9 +18,10 @@ import numpy as np
 
 from insproc import earth
 from insproc.errors import ConfigError, DataError
+from insproc.estimation.pedestrian import STEP_SPEED_MODE_SIGMA, StepSpeedData
 from insproc.nav import pdr
 from insproc.pipeline.config import RunConfig
-from insproc.timeseries import GnssData, ImuData, MagData, OdometryData
+from insproc.timeseries import GnssData, ImuData, MagData
 
 __all__ = ["PdrResult", "run_pdr", "step_model_from_config", "MIN_CALIBRATION_S"]
 
@@ -157,6 +158,13 @@ def _gnss_velocity(gnss: GnssData):
         s = 0.2
         if gnss.sigma_v_n is not None and np.any(np.isfinite(gnss.sigma_v_n[:, 0])):
             s = float(np.nanmedian(gnss.sigma_v_n[:, :2]))
+        # the velocities' own scatter from epoch to epoch bounds a declared sigma that is too
+        # large (a walker's speed changes little in a GNSS interval)
+        dv = np.diff(gnss.v_ea_n[:, :2], axis=0)
+        dt = np.diff(gnss.time)
+        ok = np.all(np.isfinite(dv), axis=1) & (dt <= 1.5 * np.median(dt))
+        if np.count_nonzero(ok) >= 20:
+            s = float(min(s, 1.4826 * np.median(np.abs(dv[ok])) / np.sqrt(2.0)))
         return gnss.v_ea_n, s, "GNSS velocities"
     L0, lam0, h0 = float(gnss.L_a[0]), float(gnss.lambda_a[0]), float(gnss.h_a[0])
     ned = earth.llh_to_ned_offset(gnss.L_a, gnss.lambda_a, gnss.h_a, L0, lam0, h0)
@@ -317,31 +325,46 @@ def run_pdr(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
                      time_span=(float(imu.time[0]), float(imu.time[-1])), info=info, stats=stats)
 
 
-#: floor of a step speed's 1-sigma: the body's speed varies within a step (surge) [m/s]
-STEP_SPEED_SIGMA_FLOOR = 0.1
-
-
 def step_speeds(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
-                mag: MagData | None = None) -> OdometryData:
-    """PDR steps as forward-speed measurements for the integrated filter (issue of PDR
-    aiding, Groves sec. VIII): each step's length over its duration, at the middle of the
-    step, along the body's forward axis (the odometry measurement model at ``nhc.lever_arm``
-    and ``nhc.mounting``).  The step model is calibrated from the GNSS given (pass the GNSS
-    the filter uses: without evaluation outages).  1-sigma: the step length's over the
-    duration, at least :data:`STEP_SPEED_SIGMA_FLOOR`."""
+                mag: MagData | None = None) -> StepSpeedData:
+    """PDR strides as mean-speed measurements for the integrated filter (pdr.aiding; the
+    model in :mod:`insproc.estimation.pedestrian`): consecutive pairs of steps of one bout,
+    one gait mode and one motion type, each the stride length over its duration, at the
+    end of the stride.  The step model is calibrated from the GNSS given (pass the GNSS the
+    filter uses: without evaluation outages).
+
+    1-sigma: the two steps' random length error (``sigma_length``) and the model's
+    systematic scale error (``scale_sigma`` times the speed), over the duration, with the
+    gait mode's share (:data:`~insproc.estimation.pedestrian.STEP_SPEED_MODE_SIGMA`) in
+    quadrature."""
     res = run_pdr(config, imu, gnss, mag)
     st = res.steps
-    duration = np.asarray(st.time, float) - np.asarray(st.start, float)
-    ok = (duration > 0.1) & np.isfinite(st.length) & (np.asarray(st.kind).astype(str) != "standing")
-    t = 0.5 * (np.asarray(st.time, float) + np.asarray(st.start, float))[ok]
-    speed = np.asarray(st.length, float)[ok] / duration[ok]
+    n = len(st)
+    mode = np.asarray(st.mode if st.mode is not None else np.full(n, "trunk")).astype(str)
+    kind = np.asarray(st.kind).astype(str)
     sig_len = np.asarray(st.sigma_length if st.sigma_length is not None else
-                         np.full(st.time.size, 0.05), float)[ok]
-    sigma = np.maximum(sig_len / duration[ok], STEP_SPEED_SIGMA_FLOOR)
-    order = np.argsort(t, kind="stable")
-    t, speed, sigma = t[order], speed[order], sigma[order]
-    keep = np.concatenate([[True], np.diff(t) > 0])
-    nan = np.full(int(keep.sum()), np.nan)
-    return OdometryData(time=t[keep], v_b=np.column_stack([speed[keep], nan, nan]),
-                        sigma_v_b=np.column_stack([sigma[keep], nan, nan]),
-                        source="PDR steps")
+                         np.full(n, 0.05), float)
+    t_end, t0, speed, sigma = [], [], [], []
+    k = 0
+    while k + 1 < n:
+        a, b = k, k + 1
+        same = (st.bout[a] == st.bout[b] and mode[a] == mode[b] and kind[a] == kind[b]
+                and kind[a] != "standing")
+        if not same:
+            k += 1
+            continue
+        T = float(st.time[b] - st.start[a])
+        if T > 0.3 and np.isfinite(st.length[a] + st.length[b]):
+            s = float(st.length[a] + st.length[b]) / T
+            rand = float(np.hypot(sig_len[a], sig_len[b])) / T
+            sys_ = res.model.scale_sigma * s
+            t_end.append(float(st.time[b]))
+            t0.append(float(st.start[a]))
+            speed.append(s)
+            sigma.append(float(np.sqrt(rand**2 + sys_**2 + STEP_SPEED_MODE_SIGMA[mode[a]]**2)))
+        k += 2
+    m = len(t_end)
+    nan = np.full(m, np.nan)
+    return StepSpeedData(time=np.array(t_end), v_b=np.column_stack([np.array(speed), nan, nan])
+                         .reshape(m, 3), sigma_v_b=np.column_stack([np.array(sigma), nan, nan])
+                         .reshape(m, 3), window_start=np.array(t0), source="PDR strides")

@@ -158,3 +158,46 @@ def test_motion_types(walks, calibrated):
     stairs = a.steps.kind[ok] == "stairs"
     assert np.mean(res_h.steps.kind[k][stairs] == "stairs") > 0.7
     assert np.mean(res_h.steps.kind[k][~stairs] == "stairs") < 0.02
+
+
+HANDHELD = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
+#: acceptance of the hand-held walks (issue 21): steps found, extra, distance error
+HANDHELD_MIN_DETECTED = 0.97
+HANDHELD_MAX_FALSE = 0.03
+HANDHELD_MAX_DISTANCE_ERROR = 0.03
+
+
+@pytest.fixture(scope="module", params=["texting", "swinging", "pocket"])
+def handheld(request):
+    scen = resolve_scenario(yaml.safe_load(
+        (HANDHELD / f"pedestrian-handheld-{request.param}.yaml").read_text()))
+    sim = run_scenario(scen, 22, load_errors=scenario_error_loader)
+    return request.param, sim, run_pdr(config(), sim.imu, sim.gnss, sim.mag)
+
+
+def test_handheld_steps_and_distance(handheld):
+    """A phone held for texting, in a swinging hand, in a trouser pocket: >= 97 % of the true
+    steps found, <= 3 % extra, distance within 3 % (coefficients fitted from the walk's
+    GNSS, its 30 s outage included)."""
+    mount, sim, res = handheld
+    detected, false, _ = match(sim.steps.time, sim.steps.frequency, res.steps.time)
+    err = res.stats["distance_m"] / true_distance(sim) - 1.0
+    figures = (mount, detected, false, err)
+    assert detected >= HANDHELD_MIN_DETECTED, figures
+    assert false <= HANDHELD_MAX_FALSE, figures
+    assert abs(err) <= HANDHELD_MAX_DISTANCE_ERROR, figures
+    assert res.info["calibration"]["fitted"]
+
+
+def test_handheld_gait_mode(handheld):
+    """The swinging hand and the pocket are found as a swinging limb (two steps per swing,
+    at its reversals: the heel strikes), the texting phone as the trunk's bounce."""
+    mount, sim, res = handheld
+    swing = np.mean(res.steps.mode.astype(str) == "swing")
+    if mount == "texting":
+        assert swing == 0.0
+    else:
+        assert swing > 0.95
+        _, _, got = match(sim.steps.time, sim.steps.frequency, res.steps.time)
+        lag = got[np.isfinite(got)] - sim.steps.time[np.isfinite(got)]
+        assert abs(np.median(lag)) < 0.02

@@ -246,3 +246,81 @@ def test_step_model_from_config():
         with pytest.raises(ConfigError) as err:
             step_model_from_config(resolve_config({"pdr": {"coefficients": bad}}))
         assert err.value.source == source
+
+
+def pendulum(f_step=1.8, amp=2.5, duration=20.0, t_walk=(2.0, 18.0), axis=(0.3, 0.9, 0.3),
+             rng=None):
+    """The rate of a limb swinging about one body axis at half the step frequency, its
+    reversals (the limb at an extreme) at t_walk[0] + k / f_step."""
+    t = np.arange(0.0, duration, 1.0 / RATE)
+    a, b = t_walk
+    inside = (t >= a) & (t <= b)
+    r = np.where(inside, amp * np.sin(np.pi * f_step * (t - a)), 0.0)
+    e = np.asarray(axis) / np.linalg.norm(axis)
+    w = r[:, None] * e[None, :]
+    if rng is not None:
+        w = w + 0.01 * rng.normal(size=w.shape)
+    rev = a + np.arange(1, int(np.floor((b - a) * f_step)) + 1) / f_step
+    return t, w, rev[rev < b - 0.1]
+
+
+def test_swinging_limb_reversals_are_the_steps(rng):
+    """A swing at the stride frequency gives two steps per swing, at its reversals; the
+    specific force (|f| never below g here) has no peak-valley cycle."""
+    t, w, rev = pendulum(rng=rng)
+    f = np.zeros((t.size, 3))
+    walking = (t >= 2.0) & (t <= 18.0)
+    f[:, 2] = -(G + walking * (2.0 + np.sin(2 * np.pi * 1.8 * t)))  # centripetal: above g
+    steps = pdr.detect_steps(t, f, pdr.DetectorSettings(g=G), omega_ib_b=w)
+    assert set(steps.mode.astype(str)) == {"swing"}
+    inner = rev[(rev > 3.0) & (rev < 17.0)]
+    got = steps.time[(steps.time > 3.0) & (steps.time < 17.0)]
+    assert got.size == inner.size
+    np.testing.assert_allclose(got, inner, atol=ATOL_T_S)
+    assert len(pdr.detect_steps(t, f, pdr.DetectorSettings(g=G))) <= 1  # without the gyros
+
+
+def test_turns_and_feet_are_not_swings():
+    """A turn (one sign of rate) and a foot (rests in every stride) are not a swinging limb."""
+    t = np.arange(0.0, 20.0, 1.0 / RATE)
+    w = np.zeros((t.size, 3))
+    w[(t > 5) & (t < 8), 2] = np.radians(60.0)
+    swing, _, _ = pdr.gait_modes(t, w)
+    assert not swing.any()
+    # a foot: a 0.6 s swing of 4 rad/s, then 0.5 s at rest, every stride
+    phase = np.mod(t, 1.1)
+    foot = np.where(phase < 0.6, 4.0 * np.sin(2 * np.pi * phase / 0.6), 0.0)
+    w = np.column_stack([np.zeros_like(t), foot, np.zeros_like(t)])
+    swing, _, _ = pdr.gait_modes(t, w)
+    assert not swing.any()
+
+
+def test_swing_steps_take_no_variance_term():
+    """The specific-force variance of a swinging limb is not the trunk's bounce: a swing-mode
+    step's length is c0 + cf f whatever its variance."""
+    steps = pdr.Steps(time=np.array([1.0, 1.5]), index=np.array([100, 150]),
+                      mode=np.array(["trunk", "swing"], dtype=object),
+                      frequency=np.array([2.0, 2.0]), sigma2_f=np.array([4.0, 4.0]),
+                      dh=np.zeros(2), kind=np.array(["walking", "walking"], dtype=object))
+    model = pdr.StepModel(coefficients={"walking": (0.2, 0.2, 0.05, 0.0)})
+    out = pdr.step_lengths(steps, model)
+    np.testing.assert_allclose(out.length, [0.2 + 0.4 + 0.2, 0.2 + 0.4])
+
+
+def test_stride_speed_measurement_jacobian():
+    """z = s - |v_bar_h| and H_vel = -u_h: a velocity error along the walk changes z by
+    minus it, one across it not at all (first order)."""
+    from insproc.estimation.pedestrian import step_speed
+    from insproc.estimation.states import INS15
+
+    v = np.array([1.2, 0.5, 0.05])
+    m = step_speed(v, 1.4, 0.1, INS15)
+    assert m.z[0] == pytest.approx(1.4 - np.hypot(1.2, 0.5))
+    u = np.array([1.2, 0.5, 0.0]) / np.hypot(1.2, 0.5)
+    dv = 1e-4 * u
+    z2 = step_speed(v + dv, 1.4, 0.1, INS15).z[0]
+    sv = INS15.slices["vel"]
+    assert z2 - m.z[0] == pytest.approx(float(m.H[0, sv] @ dv), rel=1e-6)
+    across = 1e-4 * np.array([-u[1], u[0], 0.0])
+    assert abs(step_speed(v + across, 1.4, 0.1, INS15).z[0] - m.z[0]) < 1e-8
+    assert step_speed(np.array([0.1, 0.0, 0.0]), 1.4, 0.1, INS15) is None
