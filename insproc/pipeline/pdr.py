@@ -55,7 +55,8 @@ class PdrResult:
 
     def steps_table(self) -> dict[str, np.ndarray]:
         """steps.csv columns: time [s], length [m], heading [deg], motion, north, east [m],
-        lat, lon [deg], sigma_n, sigma_e [m], frequency [Hz], accel_sd [m/s^2]."""
+        lat, lon [deg], sigma_n, sigma_e [m], frequency [Hz], accel_sd [m/s^2], mode (gait
+        mode of the detection: trunk | swing)."""
         s, tk = self.steps, self.track
         L, lam = self._latlon(tk.north, tk.east)
         return {"time": s.time, "length": s.length,
@@ -63,7 +64,8 @@ class PdrResult:
                 "motion": s.kind, "north": tk.north, "east": tk.east,
                 "lat": np.degrees(L), "lon": np.degrees(lam),
                 "sigma_n": tk.sigma_n, "sigma_e": tk.sigma_e,
-                "frequency": s.frequency, "accel_sd": np.sqrt(s.sigma2_f)}
+                "frequency": s.frequency, "accel_sd": np.sqrt(s.sigma2_f),
+                "mode": s.mode if s.mode is not None else np.full(len(s), "trunk", dtype=object)}
 
     def track_table(self, rate: float) -> dict[str, np.ndarray]:
         """track.csv columns at ``rate`` [Hz] over the IMU record: time, north, east, lat, lon,
@@ -305,7 +307,8 @@ def run_pdr(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
         s_step = np.minimum(s_step, np.radians(5.0))
     track = pdr.dead_reckon(steps, sigma_heading=s_step, scale_sigma=model.scale_sigma)
     kinds, counts = np.unique(steps.kind.astype(str), return_counts=True)
-    info = {"mode": "pedestrian dead reckoning (steps from the specific-force magnitude)",
+    info = {"mode": "pedestrian dead reckoning (steps from the specific-force magnitude, or "
+                    "a swinging limb's reversals)",
             "start": {"from": start_from, "lat_deg": float(np.degrees(start[0])),
                       "lon_deg": float(np.degrees(start[1])), "height_m": float(start[2])},
             "heading": {"from": heading_from, "initial": psi0_from,
@@ -316,6 +319,8 @@ def run_pdr(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
             "window": {"start": float(imu.time[0]), "end": float(imu.time[-1])}}
     stats = {"steps": len(steps), "distance_m": float(steps.length.sum()),
              "bouts": int(steps.bout.max() + 1), "motion": {str(k): int(c) for k, c in zip(kinds, counts)},
+             "gait_modes": {str(k): int(c) for k, c in zip(*np.unique(
+                 np.asarray(steps.mode).astype(str), return_counts=True))},
              "mean_step_length_m": float(steps.length.mean()),
              "mean_step_frequency_hz": float(np.mean(steps.frequency)),
              "final_north_m": float(track.north[-1]), "final_east_m": float(track.east[-1]),

@@ -56,7 +56,7 @@ def test_pdr_writes_steps_track_and_record(cli_runner, sim, tmp_path):
     truth = pl.read_csv(sim / "steps_truth.csv")
     steps = pl.read_csv(out / "steps.csv")
     assert list(steps.columns) == ["time", "length", "heading", "motion", "north", "east", "lat",
-                                   "lon", "sigma_n", "sigma_e", "frequency", "accel_sd"]
+                                   "lon", "sigma_n", "sigma_e", "frequency", "accel_sd", "mode"]
     assert abs(steps.height - truth.height) <= 2
     assert summary["steps"] == steps.height and summary["calibrated"]
     distance = truth["length"].sum()
@@ -132,3 +132,24 @@ def test_bad_inputs_one_line_exit_2_nothing_written(cli_runner, sim, tmp_path, c
     result = cli_runner.invoke(cli, cmd)
     assert_one_line_error(result, *frags)
     assert_no_outputs(out)
+
+
+def test_pdr_of_a_phone_in_a_swinging_hand(cli_runner, tmp_path):
+    """The hand-held scenario as a user runs it: simulate, then pdr; the steps are found as
+    a swinging limb's (steps.csv mode) and their number is the truth's within 3 %."""
+    from pathlib import Path
+
+    scen = Path(__file__).resolve().parents[2] / "configs" / "scenarios" / \
+        "pedestrian-handheld-swinging.yaml"
+    sim = tmp_path / "sim"
+    result = cli_runner.invoke(cli, ["simulate", str(scen), "-o", str(sim), "--quiet"])
+    assert result.exit_code == 0, result.output
+    out = tmp_path / "pdr"
+    result = cli_runner.invoke(cli, args(sim, out))
+    assert result.exit_code == 0, result.output
+    truth = pl.read_csv(sim / "steps_truth.csv")
+    steps = pl.read_csv(out / "steps.csv")
+    assert abs(steps.height / truth.height - 1.0) <= 0.03
+    assert (steps["mode"] == "swing").mean() > 0.95
+    record = json.loads((out / "pdr.json").read_text())
+    assert record["stats"]["gait_modes"]["swing"] == int((steps["mode"] == "swing").sum())
