@@ -57,6 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from insproc import geomagnetic
+from insproc.earth import OMEGA_IE
 from insproc.errors import AlignmentError, ConfigError
 from insproc.estimation.detectors import stationary_mask
 from insproc.nav.alignment import MagHeading, coarse_align, mag_heading_align
@@ -64,7 +65,7 @@ from insproc.pipeline.config import RunConfig
 from insproc.timeseries import GnssData, ImuData, MagData
 
 __all__ = ["align", "stationary_samples", "declination_for", "no_heading_line", "heading_refusal",
-           "alignment_findings"]
+           "alignment_findings", "rest_thresholds"]
 
 #: Longest time a track heading is carried back to a stationary start by the gyros [s].
 MAX_CARRY_S = 600.0
@@ -131,6 +132,27 @@ class AlignLimits:
                    level_window=float(config["alignment.level_window"]),
                    course_forward=config["alignment.course_heading"] == "forward",
                    reported_sigma=float(config["alignment.reported_sigma"]))
+
+
+def rest_thresholds(spec, sample_interval: float) -> tuple[float, float]:
+    """Stationary-test thresholds that the IMU's own output passes at rest [m/s^2], [rad/s].
+
+    At rest the test's statistics (:mod:`insproc.estimation.detectors`) are the spread of the
+    specific force, ``sqrt(3 (S_a / dt + q_a^2 / 12))`` for white noise of PSD ``S_a`` sampled
+    every ``dt`` and a quantization step ``q_a``, and the RMS angular rate, likewise from
+    ``S_g`` and ``q_g``, plus the Earth rate.  The thresholds are twice the noise terms (the
+    windowed estimates scatter): a consumer IMU at 100 Hz with 0.1 m/s^2 steps passes its
+    own rest at 0.35 m/s^2, where a platform preset's 0.2 m/s^2 flags a quarter of it as
+    moving.  The configured zupt.* thresholds are raised to these, never lowered.
+    """
+    dt = float(sample_interval)
+    if not (np.isfinite(dt) and dt > 0.0):
+        return 0.0, 0.0
+    q_a = float(np.max(getattr(spec, "accel_quantization", 0.0)))
+    q_g = float(np.max(getattr(spec, "gyro_quantization", 0.0)))
+    accel = 2.0 * np.sqrt(3.0 * (float(np.max(spec.accel_noise_psd)) / dt + q_a**2 / 12.0))
+    gyro = 2.0 * np.sqrt(3.0 * (float(np.max(spec.gyro_noise_psd)) / dt + q_g**2 / 12.0)) + OMEGA_IE
+    return float(accel), float(gyro)
 
 
 def stationary_samples(config: RunConfig, imu: ImuData, gnss: GnssData | None = None, *,
@@ -267,15 +289,29 @@ def _mag_heading(config: RunConfig, imu: ImuData, gnss: GnssData | None, mag: Ma
     if wmm.warning:
         notes.append(f"World Magnetic Model: {wmm.warning}")
     hard, soft = config["mag.hard_iron"], config["mag.soft_iron"]
+    direction_only = bool(getattr(mag, "direction_only", False))
+    intensity_tolerance = config["mag.intensity_tolerance"]
+    if direction_only:
+        # unit vectors (a driver that normalises the field): the direction gives the heading
+        # and the dip test; the magnitude was never measured, so the intensity test and an
+        # iron calibration (in flux density) do not apply
+        norm = np.linalg.norm(samples, axis=1, keepdims=True)
+        samples = samples / np.where(norm > 0.0, norm, 1.0) * wmm.intensity
+        hard = soft = None
+        intensity_tolerance = np.inf
+        notes.append("magnetometer gives directions only (unit vectors): the heading and the dip "
+                     "test use them, the field-magnitude test and mag.hard_iron / mag.soft_iron "
+                     "do not apply")
     parts = [name for name, v in (("hard iron", hard), ("soft iron", soft)) if v is not None]
     rec["mag_calibration"] = (" + ".join(parts) + " (mag.hard_iron, mag.soft_iron)") if parts else \
-        "none configured (mag.hard_iron, mag.soft_iron)"
+        ("not applicable: directions only" if direction_only
+         else "none configured (mag.hard_iron, mag.soft_iron)")
     res = mag_heading_align(samples, roll, pitch, declination=D,
                             model_intensity=wmm.intensity, model_inclination=wmm.inclination,
                             tilt_sigma=tilt_sigma, declination_sigma=sigma_D,
                             hard_iron=None if hard is None else np.asarray(hard),
                             soft_iron=None if soft is None else np.asarray(soft),
-                            intensity_tolerance=config["mag.intensity_tolerance"],
+                            intensity_tolerance=intensity_tolerance,
                             dip_tolerance=config["mag.dip_tolerance"])
     rec["mag_field_check"] = {
         "ok": res.ok,
@@ -283,7 +319,8 @@ def _mag_heading(config: RunConfig, imu: ImuData, gnss: GnssData | None, mag: Ma
         "intensity_uT": res.intensity * 1e6,
         "model_intensity_uT": wmm.intensity * 1e6,
         "intensity_difference_percent": (res.intensity / wmm.intensity - 1.0) * 100.0,
-        "intensity_tolerance_percent": round(config["mag.intensity_tolerance"] * 100.0, 9),
+        "intensity_tolerance_percent": None if direction_only else
+        round(config["mag.intensity_tolerance"] * 100.0, 9),
         "dip_deg": float(np.degrees(res.inclination)),
         "model_inclination_deg": float(np.degrees(wmm.inclination)),
         "dip_difference_deg": float(np.degrees(res.inclination - wmm.inclination)),
@@ -296,8 +333,8 @@ def _mag_heading(config: RunConfig, imu: ImuData, gnss: GnssData | None, mag: Ma
         bad = [t.removesuffix(": anomaly") for t in res.notes if t.endswith(": anomaly")]
         notes.append("magnetic heading rejected by the anomaly test against " + check_against + ": "
                      + "; ".join(bad)
-                     + ("" if parts else "; no magnetometer calibration is configured "
-                        "(mag.hard_iron, mag.soft_iron)"))
+                     + ("" if parts or direction_only else "; no magnetometer calibration is "
+                        "configured (mag.hard_iron, mag.soft_iron)"))
         return rec, None, notes
     notes.append("magnetic field check passed: " + "; ".join(res.notes))
     return rec, res, notes
@@ -890,16 +927,18 @@ def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: flo
     """
     lim = AlignLimits.from_config(config)
     f_b, w_b = imu.as_rates()
+    rest = rest_thresholds(spec, imu.sample_interval)
     if _static is not None:             # a quasi-static window found later, now at the start
         k, trim_notes = _static
     else:
-        still = stationary_samples(config, imu)
+        still = stationary_samples(config, imu, accel_threshold=rest[0], gyro_threshold=rest[1])
         k = int(np.argmax(~still)) if not still.all() else len(still)
         k, trim_notes = _trim_static(imu, f_b, k, gnss)
     if k < 2 or imu.time[k - 1] - imu.time[0] < lim.min_static:
         why = f"the log does not start with {lim.min_static:g} s at rest (alignment.min_static)"
-        found = _quasi_static_start(config, imu, f_b, stationary_samples(config, imu, gnss), gnss,
-                                    lim)
+        found = _quasi_static_start(config, imu, f_b,
+                                    stationary_samples(config, imu, gnss, accel_threshold=rest[0],
+                                                       gyro_threshold=rest[1]), gnss, lim)
         if found is not None:
             a, k_a, notes_a = found
             rec = align(config, imu.take(slice(a, None)), gnss, spec, L_b, mag,

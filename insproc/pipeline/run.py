@@ -661,7 +661,12 @@ def _align_from_log(config: RunConfig, imu: ImuData, gnss: GnssData | None,
     if rec["yaw_time"] > float(imu.time[0]) + 1e-6:
         t_start = rec["yaw_time"]
         imu = imu.between(t_start, None)
-        init = replace(init, L_b=None, lambda_b=None, h_b=None, v_eb_n=None)
+        if gnss is not None and len(gnss) and \
+                float(np.min(np.abs(gnss.time - t_start))) <= INIT_FIX_TOLERANCE:
+            init = replace(init, L_b=None, lambda_b=None, h_b=None, v_eb_n=None)
+        else:       # no fix there: the configured start position is the best there is
+            rec["notes"].append(f"the run starts at t = {t_start:.3f} s with the configured "
+                                "initial position and velocity (no GNSS fix there)")
         if rec["attitude_time"] < t_start - 1e-6:
             sig[0] = max(sig[0], float(np.radians(2.0)))
             sig[1] = max(sig[1], float(np.radians(2.0)))

@@ -213,3 +213,20 @@ def test_magnetometer_records_left_out_alike_in_run_and_magcal(sim, tmp_path):
     r = invoke("magcal", "--mag", bad, "--intensity", "48.9", "-o", tmp_path / "cal.yaml")
     assert r.exit_code == 1 and said(r) == want, r.output
     assert (tmp_path / "cal.yaml").is_file()
+
+
+def test_unit_vector_magnetometer_aligns_a_run(sim, tmp_path):
+    """`insproc run` on the imu_tools bag with unit vectors and no init.attitude: the magnetic
+    heading of the alignment (the direction, no intensity test) equals the gauss field's and
+    the truth's within the alignment's own 3 sigma."""
+    yaw, sigma = {}, {}
+    for unit in ("gauss", "unit"):
+        bag, _ = imu_tools_bag(sim, tmp_path / f"{unit}.bag", unit)
+        r = invoke("run", bag, "-o", tmp_path / unit, "--no-plots", "--no-smooth", *COMMON,
+                   "--init-pos", sim["pos"], "--quiet")
+        assert r.exit_code == 0, r.output
+        alignment = json.loads((tmp_path / unit / "run.json").read_text())["info"]["initial_state"]["alignment"]
+        assert any("magnetic heading" in m for m in alignment["method"]), alignment["method"]
+        yaw[unit], sigma[unit] = alignment["yaw_deg"], alignment["sigma_yaw_deg"]
+    assert abs(yaw["unit"] - yaw["gauss"]) < 0.1
+    assert abs((yaw["unit"] - float(sim["yaw"]) + 180.0) % 360.0 - 180.0) < 3.0 * sigma["unit"]
