@@ -107,6 +107,8 @@ RANDOM_STEP_SIGMA = 0.04
 COURSE_SMOOTH_S = 2.0
 #: shortest rest of a foot-mounted IMU's stance in the gait-mode test [s]
 MIN_REST_S = 0.08
+#: time constant of the pull of the gyro-carried down direction to the specific force [s]
+DOWN_TAU_S = 5.0
 #: gait modes of the step detector (module docstring)
 GAIT_MODES = ("trunk", "swing")
 #: 1-sigma of the prior coefficients (the regularisation of the fit)
@@ -755,13 +757,53 @@ def _heading_kernel(dt, w_down, psi0, mag_idx, mag_psi, mag_ok, k_mag):  # pragm
     return psi
 
 
-def level_down_b(time, f_ib_b, smooth_s: float = 1.0) -> np.ndarray:
-    """Unit down vector in body axes from the low-passed specific force (n, 3)."""
+def level_down_b(time, f_ib_b, smooth_s: float = 1.0, omega_ib_b=None,
+                 tau_s: float = DOWN_TAU_S) -> np.ndarray:
+    """Unit down vector in body axes (n, 3): the low-passed specific force, or, with the
+    gyros, the down direction carried by the angular rate and pulled toward the specific
+    force's with time constant ``tau_s`` (a complementary filter, Groves 2015 eq. 64 in
+    vector form): a device that swings on a limb tilts faster than a low-pass can follow,
+    and its limb's accelerations average out over the pull's seconds, not within a stride."""
     t = np.asarray(time, dtype=float)
     f = np.asarray(f_ib_b, dtype=float)
     dt = float(np.median(np.diff(t)))
+    if omega_ib_b is not None:
+        w = np.asarray(omega_ib_b, dtype=float)
+        k = min(1.0, dt / tau_s)
+        # start from the specific force averaged over the first second
+        n0 = max(1, min(t.size, int(round(1.0 / dt))))
+        d0 = -f[:n0].mean(axis=0)
+        return _track_down(np.diff(t, prepend=t[0]), w, f, d0 / np.linalg.norm(d0), k)
     fl = np.column_stack([_lowpass(f[:, i], dt, 1.0 / smooth_s) for i in range(3)])
     return -fl / np.linalg.norm(fl, axis=1, keepdims=True)
+
+
+@numba.njit(cache=True)
+def _track_down(dt, w, f, d0, k):  # pragma: no cover - compiled
+    """d_k: d_(k-1) turned by -omega dt (a nav-fixed vector seen from the turning body),
+    then pulled by k toward -f/|f|, normalised."""
+    n = w.shape[0]
+    out = np.empty((n, 3))
+    d = d0.copy()
+    for i in range(n):
+        if i > 0:
+            rx, ry, rz = w[i, 0] * dt[i], w[i, 1] * dt[i], w[i, 2] * dt[i]
+            # d <- d - r x d (first order), r small at the IMU rate
+            cx = ry * d[2] - rz * d[1]
+            cy = rz * d[0] - rx * d[2]
+            cz = rx * d[1] - ry * d[0]
+            d[0] -= cx
+            d[1] -= cy
+            d[2] -= cz
+        fn = np.sqrt(f[i, 0] ** 2 + f[i, 1] ** 2 + f[i, 2] ** 2)
+        if fn > 0.0:
+            for j in range(3):
+                d[j] += k * (-f[i, j] / fn - d[j])
+        dn = np.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
+        for j in range(3):
+            d[j] /= dn
+            out[i, j] = d[j]
+    return out
 
 
 def magnetic_heading_b(m_b: np.ndarray, down_b: np.ndarray, declination: float) -> np.ndarray:
@@ -803,7 +845,7 @@ def gyro_mag_heading(time, f_ib_b, omega_ib_b, psi0: float, *, stationary=None,
     """
     t = np.asarray(time, dtype=float)
     w = np.asarray(omega_ib_b, dtype=float)
-    down = level_down_b(t, f_ib_b)
+    down = level_down_b(t, f_ib_b, omega_ib_b=w)
     w_down = np.einsum("ij,ij->i", w, down)
     if L_b is not None:
         w_down = w_down + 7.292115e-5 * np.sin(L_b)     # omega_ie_n . down = -Omega sin L

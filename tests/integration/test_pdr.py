@@ -201,3 +201,22 @@ def test_handheld_gait_mode(handheld):
         _, _, got = match(sim.steps.time, sim.steps.frequency, res.steps.time)
         lag = got[np.isfinite(got)] - sim.steps.time[np.isfinite(got)]
         assert abs(np.median(lag)) < 0.02
+
+
+#: walking direction minus the device's yaw in the simulation (insproc.sensors.gait) [deg]
+HANDHELD_WALK_MINUS_YAW = {"texting": 0.0, "swinging": -32.0, "pocket": 63.0}
+
+
+def test_handheld_track_and_heading_offset(handheld):
+    """The heading offset fitted from the GNSS course is the device's yaw on the walker, and
+    the track (gyro-carried vertical, magnetometer) ends within 3 % of the distance."""
+    mount, sim, res = handheld
+    offset = res.info["calibration"]["heading_offset_deg"]
+    assert abs(offset - HANDHELD_WALK_MINUS_YAW[mount]) < 5.0, (mount, offset)
+    tr = sim.truth
+    t = res.steps.time[-1:]
+    L0, lam0, h0 = res.start
+    ned = earth.llh_to_ned_offset(np.interp(t, tr.time, tr.L_b), np.interp(t, tr.time, tr.lambda_b),
+                                  np.full(1, h0), L0, lam0, h0)
+    err = float(np.hypot(res.track.north[-1] - ned[0, 0], res.track.east[-1] - ned[0, 1]))
+    assert err < 0.03 * true_distance(sim), (mount, err)
