@@ -145,10 +145,12 @@ def _run(spec: LogSpec, staging: Path, plots: bool, command: tuple[str, ...]) ->
                    "status": STATUS_SUSPECT if suspect else STATUS_OK, "findings": findings}
     comparison = None
     if spec.reference is not None:
+        from insproc.io.reference import read_reference
         from insproc.report.metrics import compare
 
         try:
-            comparison = compare(written, read_trajectory(spec.reference),
+            reference = read_reference(spec.reference, cfg.values.get("truth.format"))[0]
+            comparison = compare(written, reference,
                                  outages=cfg["gnss.outages"]).stats
         except InsprocError as exc:
             facts["reference_error"] = str(exc)

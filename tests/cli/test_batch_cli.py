@@ -268,3 +268,26 @@ def test_bad_manifest_stops_before_any_work(runner, tmp_path):
     assert result.exit_code == 2
     assert f"{manifest}:2: log name '../../etc' must be a plain folder name" in result.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_positions_only_reference_in_a_manifest(fleet, runner, tmp_path):
+    """A manifest's reference may be positions only (time, lat, lon, height, as RTK fixes
+    are): the batch gives its position metrics, equal to those of the full truth, and no
+    attitude metric."""
+    log = fleet.logs / "car-02"
+    lines = (log / "truth.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    cols = [head.index(c) for c in ("time", "lat", "lon", "height")]
+    rows = [",".join(line.split(",")[c] for c in cols) for line in lines[1:]]
+    (tmp_path / "rtk.csv").write_text("time,lat,lon,height\n" + "\n".join(rows) + "\n")
+    manifest = tmp_path / "fleet.yaml"
+    manifest.write_text(
+        f"config: {fleet.base}\nlogs:\n"
+        f"  - {{name: full, imu: {log}/imu.csv, gnss: {log}/gnss.csv, reference: {log}/truth.csv}}\n"
+        f"  - {{name: rtk, imu: {log}/imu.csv, gnss: {log}/gnss.csv, reference: {tmp_path}/rtk.csv}}\n")
+    doc = json.loads(invoke(runner, ["batch", str(manifest), "-o", str(tmp_path / "out"), "--jobs",
+                                     "1", "--no-plots", "--json"]).stdout)
+    rows = {r["name"]: r for r in doc["logs"]}
+    assert rows["rtk"]["status"] == "ok", rows["rtk"]
+    assert rows["rtk"]["rms_h_m"] == pytest.approx(rows["full"]["rms_h_m"], rel=1e-3)
+    assert rows["full"]["rms_yaw_deg"] is not None and rows["rtk"]["rms_yaw_deg"] is None
