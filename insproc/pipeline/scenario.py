@@ -21,9 +21,10 @@ are errors that name the key path and the nearest valid key.  See ``configs/scen
       - stop: {acceleration: 2 m/s^2}
 
 A pedestrian scenario may add a ``gait`` block (platform ``pedestrian``): the IMU is then
-body-worn (``mount: body``) or on the right foot (``mount: foot``) of a walker whose steps
-the simulator times (:mod:`insproc.sensors.gait`); the segments ``walk``, ``run``, ``stairs``
-and ``stand`` change the gait, and the true steps come back in ``SimulationResult.steps``::
+body-worn (``mount: body``), on the right foot (``mount: foot``) or a phone in the hand or a
+pocket (``mount: texting | swinging | pocket``) of a walker whose steps the simulator times
+(:mod:`insproc.sensors.gait`); the segments ``walk``, ``run``, ``stairs`` and ``stand``
+change the gait, and the true steps come back in ``SimulationResult.steps``::
 
     platform: pedestrian
     gait: {mount: foot, step_length: 0.72 m, step_frequency: 1.85 Hz, cadence_variation: 3 %}

@@ -1,5 +1,6 @@
-"""Pedestrian gait: step events over a walked path, and the motion of a body-worn or a
-foot-mounted IMU along it (Groves 2015 secs. VII.A, VII.D and VIII; book sec. 6.4).
+"""Pedestrian gait: step events over a walked path, and the motion of a body-worn, a
+foot-mounted or a hand-held IMU along it (Groves 2015 secs. VII.A, VII.D and VIII; book
+sec. 6.4).
 
 The walked path is the motion profile of :mod:`insproc.sensors.motion` (speed, course,
 vertical speed).  The gait adds three more smooth channels, built with the path segment by
