@@ -111,8 +111,10 @@ MIN_REST_S = 0.08
 DOWN_TAU_S = 5.0
 #: gait modes of the step detector (module docstring)
 GAIT_MODES = ("trunk", "swing")
-#: 1-sigma of the prior coefficients (the regularisation of the fit)
-PRIOR_SIGMA = (0.5, 0.3, 0.01, 0.5)
+#: 1-sigma of the prior coefficients (the regularisation of the fit); the variance term's is
+#: tight: the variance grows with the cadence, so a free c_s trades against c_f, and what it
+#: takes is the trunk's bounce, not carried over to a hand, a pocket or another device
+PRIOR_SIGMA = (0.5, 0.3, 0.002, 0.5)
 G0 = 9.80665
 
 

@@ -220,3 +220,26 @@ def test_handheld_track_and_heading_offset(handheld):
                                   np.full(1, h0), L0, lam0, h0)
     err = float(np.hypot(res.track.north[-1] - ned[0, 0], res.track.east[-1] - ned[0, 1]))
     assert err < 0.03 * true_distance(sim), (mount, err)
+
+
+@pytest.fixture(scope="module")
+def body_coefficients():
+    """Step-length coefficients fitted from GNSS on a body-worn walk of the same walker
+    (another seed than the hand-held walks)."""
+    data = yaml.safe_load((HANDHELD / "pedestrian-handheld-texting.yaml").read_text())
+    data["gait"]["mount"] = "body"
+    sim = run_scenario(resolve_scenario(data), 23, load_errors=scenario_error_loader)
+    res = run_pdr(config(), sim.imu, sim.gnss, sim.mag)
+    assert res.info["calibration"]["fitted"]
+    return {k: list(v) for k, v in res.model.coefficients.items()}
+
+
+def test_coefficients_carry_over_between_carrying_modes(handheld, body_coefficients):
+    """A walker calibrated once with a body-worn device, then carrying the phone another way
+    without GNSS: the step lengths (the cadence model; the specific-force variance term is
+    the trunk's and a swinging limb's steps leave it out) stay within 3 %."""
+    mount, sim, _ = handheld
+    res = run_pdr(config(coefficients=body_coefficients, calibrate="none"), sim.imu, None,
+                  sim.mag)
+    err = res.stats["distance_m"] / true_distance(sim) - 1.0
+    assert abs(err) <= HANDHELD_MAX_DISTANCE_ERROR, (mount, err)
