@@ -320,6 +320,10 @@ class ColumnMap:
         Data rows dropped at the start and at the end.
     time_scale, time_offset : float
         ``t = time_offset + time_scale * t_file`` [s], ``t_file`` already in seconds.
+    time_tag : str or None
+        An RTKLIB time-tag file (``time: {tag: FILE}``; relative to the log's folder): the
+        map to GPS time fitted from the rows' receive times replaces scale and offset
+        (:mod:`insproc.io.timetag`).
     key : str
         Config key path of this map, for messages (``"imu.format"``).
     """
@@ -336,12 +340,13 @@ class ColumnMap:
     skip_last_rows: int = 0
     time_scale: float = 1.0
     time_offset: float = 0.0
+    time_tag: str | None = None
     key: str = field(default="imu.format", compare=False)
 
     def __hash__(self) -> int:
         return hash((self.columns, self.units, self.kind, self.axes, self.delimiter,
                      self.comment, self.header, self.skip_rows, self.skip_last_rows,
-                     self.time_scale, self.time_offset))
+                     self.time_scale, self.time_offset, self.time_tag))
 
     # ---------------------------------------------------------------- construction
 
@@ -496,8 +501,16 @@ class ColumnMap:
                 raise ConfigError(f"expected a mapping {{scale, offset}}, got {time!r}",
                                   f"{key}.time")
             for name in time:
-                if name not in ("scale", "offset"):
-                    raise _unknown_key(name, ("scale", "offset"), f"{key}.time")
+                if name not in ("scale", "offset", "tag"):
+                    raise _unknown_key(name, ("scale", "offset", "tag"), f"{key}.time")
+            if time.get("tag") is not None:
+                if not isinstance(time["tag"], str) or not time["tag"].strip():
+                    raise ConfigError(f"expected the path of an RTKLIB .tag file, got "
+                                      f"{time['tag']!r}", f"{key}.time.tag")
+                if time.get("scale") is not None or time.get("offset") is not None:
+                    raise ConfigError("the time tag is the whole time map: give tag alone, "
+                                      "without scale or offset", f"{key}.time")
+                kwargs["time_tag"] = time["tag"]
             if time.get("scale") is not None:
                 kwargs["time_scale"] = parse_quantity(time["scale"], "1", "1",
                                                       f"{key}.time.scale")
@@ -601,10 +614,27 @@ class ColumnMap:
             raise DataError("need either gyro_*/accel_* (rates) or dtheta_*/dvel_* (increments)",
                             source)
         g, a = ("gyro", "accel") if kind == "rate" else ("dtheta", "dvel")
+        time = si["time"] if self.time_tag is None else self.tag_time_map(si["time"], source).apply(si["time"])
         return ImuData(
-            time=si["time"], gyro=self._vector(si, g), accel=self._vector(si, a), kind=kind,
+            time=time, gyro=self._vector(si, g), accel=self._vector(si, a), kind=kind,
             temp=si.get("temp"), source=source,
         )
+
+    def tag_time_map(self, t_file: np.ndarray, source: str | None):
+        """The :class:`~insproc.io.timetag.TimeMap` of the log ``source`` from
+        :attr:`time_tag` (its data rows: the lines whose first cell is a number, less
+        ``skip_rows`` and ``skip_last_rows``)."""
+        import os
+
+        from insproc.io.timetag import numeric_rows, time_map
+
+        if source is None or source == "-" or not os.path.isfile(source):
+            raise DataError("a time tag needs the log as a file (not standard input)", source)
+        tag_path = self.time_tag
+        if not os.path.isabs(tag_path):
+            tag_path = os.path.join(os.path.dirname(os.path.abspath(source)), tag_path)
+        is_row = numeric_rows(self.delimiter, self.comment)
+        return time_map(source, tag_path, t_file, is_row, self.skip_rows, self.skip_last_rows)
 
     def build_gnss(self, si: Mapping[str, np.ndarray], source: str | None = None) -> GnssData:
         """GnssData from SI columns (output of :meth:`convert`)."""

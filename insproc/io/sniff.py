@@ -45,6 +45,7 @@ __all__ = [
     "name_roles",
     "read_mcap_imu",
     "message_convention",
+    "with_time_tag",
     "read_table",
     "verify_format",
 ]
@@ -477,6 +478,59 @@ def read_mcap_imu(path: str | os.PathLike[str]):
     return log.imu, log.gnss, log.info
 
 
+def with_time_tag(path: str, table: "Table | None", inspection, tag_path: str | None = None):
+    """The inspection with a ``time_tag`` finding when an RTKLIB time-tag file is given or
+    lies beside the log (``LOG.tag``): the tick clock's map to GPS seconds of week fitted
+    from the rows' receive times (:mod:`insproc.io.timetag`); that map then replaces the
+    time offset and scale of the column map."""
+    import dataclasses
+
+    from insproc.io.timetag import numeric_rows, tag_beside, time_map
+    from insproc.sensors.inspect import TIME_UNITS, Finding
+
+    if table is None or path == "-":
+        return inspection
+    tag = tag_path or tag_beside(path)
+    if tag is None:
+        return inspection
+    findings = dict(inspection.findings)
+    unit = inspection.units.get("time", "s")
+    t_file = table.values[:, inspection.roles.time] * TIME_UNITS.get(unit, 1.0)
+    t_file = t_file[np.isfinite(t_file)]
+    try:
+        tm = time_map(path, tag, t_file, numeric_rows(table.delimiter, table.comment),
+                      table.skip_rows, table.skip_last_rows)
+    except DataError as exc:
+        findings["time_tag"] = Finding(None, 0.0, f"{os.path.basename(tag)}: {exc.message}")
+        return dataclasses.replace(inspection, findings=findings)
+    t = tm.tag
+    span = 1e-3 * (t.ticks_ms[-1] - t.ticks_ms[0]) if t.ticks_ms.size else 0.0
+    ev = (f"{os.path.basename(tag)} ({t.header}; start GPS week {t.week} {t.start_sow:.3f} s, "
+          f"{t.ticks_ms.size} chunks over {span:.1f} s; layout: {t.layout[0]}-byte start time, "
+          f"{t.layout[1]}-byte file positions): {tm.rows} rows matched to their chunks "
+          f"{tm.matched}; t_gps = {tm.offset:.6f} s + {tm.scale:.9g} t_file (the line under "
+          f"the receive times: latency after it median {1e3 * tm.latency_median:.1f} ms, "
+          f"largest {1e3 * tm.latency_max:.1f} ms); GPS seconds of week")
+    gnss = findings.get("gnss_time_offset")
+    used = not (gnss is not None and gnss.decided)
+    value = {"file": tag, "offset": tm.offset, "scale": tm.scale, "week": t.week, "used": used}
+    if not used:
+        g = gnss.value
+        mid = 0.5 * (float(t_file[0]) + float(t_file[-1]))
+        diff = (g["offset"] + g["scale"] * mid) - tm.apply(mid)
+        ev += (f"; the GNSS motion gives the map instead (it counts the logger's latency too): "
+               f"at mid-log it is {diff:+.3f} s from the tag's")
+    findings["time_tag"] = Finding(value, 0.95, ev)
+    if not used:
+        return dataclasses.replace(inspection, findings=findings)
+    tb = findings.get("time_base")
+    findings["time_base"] = Finding("gps_week_seconds", 0.95, "through the time tag "
+                                    f"{os.path.basename(tag)}"
+                                    + (f"; the time column itself: {tb.evidence}" if tb else ""))
+    return dataclasses.replace(inspection, findings=findings, time_offset=tm.offset,
+                               time_scale=tm.scale * inspection.time_scale)
+
+
 def message_convention(info: dict | None) -> dict | None:
     """What the IMU message type of a log defines (units, time, axes), or None for a type
     without such a convention (insproc's own, foxglove's)."""
@@ -533,7 +587,10 @@ def imu_format(table: Table | None, inspection) -> dict:
         fmt["kind"] = inspection.kind
         fmt["units"] = dict(inspection.units)
     fmt["axes"] = inspection.axes
-    if inspection.time_scale != 1.0 or inspection.time_offset != 0.0:
+    tag = inspection.findings.get("time_tag")
+    if tag is not None and tag.decided and tag.value.get("used"):
+        fmt["time"] = {"tag": os.path.basename(tag.value["file"])}
+    elif inspection.time_scale != 1.0 or inspection.time_offset != 0.0:
         t: dict[str, Any] = {}
         if inspection.time_scale != 1.0:
             t["scale"] = float(f"{inspection.time_scale:.12g}")

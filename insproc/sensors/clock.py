@@ -35,8 +35,9 @@ The confidence compares the peak with the correlations at the other lags: ``z``,
 distance from their median in robust standard deviations, and the gap to the second-best
 peak more than a few seconds away.  The sigma is the larger of the curvature bound
 ``sigma^2 = (1 - rho^2) / (N rho |rho''|)`` (N independent epochs, one per smoothing span)
-and half the difference of the two halves of the log.  The decided candidate whose motion
-correlates best is returned; ``t_gnss = t_imu + offset``.
+and half the difference of the two halves of the log.  The decided candidate of smallest
+sigma is returned (its sigma at least half its difference from the other GNSS source's,
+when the two disagree beyond their sigmas); ``t_gnss = t_imu + offset``.
 """
 
 from __future__ import annotations
@@ -175,9 +176,10 @@ def _xcorr(a: np.ndarray, b: np.ndarray, nfft: int, na: int, nb: int) -> np.ndar
     return np.concatenate([c[nfft - (na - 1):], c[:nb]]) if na > 1 else c[:nb]
 
 
-def _masked_ncc(x: np.ndarray, y: np.ndarray, min_overlap: int) -> np.ndarray:
+def _masked_ncc(x: np.ndarray, y: np.ndarray, min_overlap: int):
     """Normalised cross-correlation of x and y (NaN = missing) at every integer lag L,
-    pairing x[i] with y[i + L], over the pairs present in both (NaN below ``min_overlap``)."""
+    pairing x[i] with y[i + L], over the pairs present in both (NaN below ``min_overlap``),
+    and the number of those pairs."""
     mx, my = np.isfinite(x).astype(float), np.isfinite(y).astype(float)
     x0 = np.where(mx > 0, x - np.nanmean(x), 0.0)
     y0 = np.where(my > 0, y - np.nanmean(y), 0.0)
@@ -197,7 +199,7 @@ def _masked_ncc(x: np.ndarray, y: np.ndarray, min_overlap: int) -> np.ndarray:
     scale = max(float(np.max(sxx, initial=0.0)) * float(np.max(syy, initial=0.0)), 1e-300)
     bad = (n < min_overlap) | (vx * vy <= 1e-12 * scale)
     rho[bad] = np.nan
-    return np.clip(rho, -1.0, 1.0)
+    return np.clip(rho, -1.0, 1.0), np.where(bad, 0.0, n)
 
 
 def _robust_z(peak: float, rest: np.ndarray) -> float:
@@ -209,12 +211,17 @@ def _robust_z(peak: float, rest: np.ndarray) -> float:
     return float((peak - med) / max(sd, 1e-6))
 
 
-def _peak_stats(rho: np.ndarray, delta: np.ndarray, inside: np.ndarray):
-    """The peak of a correlation function inside the searched shifts: (index, peak, half
+def _peak_stats(rho: np.ndarray, delta: np.ndarray, inside: np.ndarray, n_eff: np.ndarray):
+    """The peak of a correlation function inside the searched shifts, among the shifts whose
+    overlap holds at least half the most independent pairs (``n_eff``): (index, peak, half
     width of its main lobe [s] (out to the first minimum on either side, at least 3 s), the
-    best correlation beyond the lobe inside the search, and the peak's z against the
-    correlations at every lag beyond the lobe)."""
-    r_in = np.where(inside, rho, np.nan)
+    best correlation beyond the lobe, and the peak's z: its significance ``atanh(rho)
+    sqrt(n_eff - 3)`` against that of every shift beyond the lobe, in robust standard
+    deviations (a short overlap's correlations scatter more and count less))."""
+    full = n_eff >= 0.5 * float(np.max(n_eff, initial=0.0))
+    r_in = np.where(inside & full, rho, np.nan)
+    if not np.any(np.isfinite(r_in)):
+        r_in = np.where(inside, rho, np.nan)
     k = int(np.nanargmax(r_in))
     peak = float(rho[k])
     lo, hi = k, k
@@ -224,9 +231,11 @@ def _peak_stats(rho: np.ndarray, delta: np.ndarray, inside: np.ndarray):
         hi += 1
     exclusion = float(max(3.0, delta[k] - delta[lo], delta[hi] - delta[k]))
     far = np.abs(delta - delta[k]) > exclusion
-    sec = far & inside & np.isfinite(rho)
+    sec = far & inside & full & np.isfinite(rho)
     second = float(np.max(rho[sec])) if np.any(sec) else 0.0
-    return k, peak, exclusion, second, _robust_z(peak, rho[far])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        S = np.arctanh(np.clip(rho, -0.999, 0.999)) * np.sqrt(np.maximum(n_eff - 3.0, 1.0))
+    return k, peak, exclusion, second, _robust_z(float(S[k]), S[far])
 
 
 def _confidence(peak: float, second: float, z: float) -> float:
@@ -266,7 +275,8 @@ def _masked_mean(y: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
-def _signals(t_i, yaw, f_h, t_g, v_n, v_e, m, dt_g, min_speed, width) -> _Signals:
+def _signals(t_i, yaw, f_h, t_g, v_n, v_e, m, dt_g, min_speed, width,
+             gait: bool = False) -> _Signals:
     a_n, a_e = _slope(v_n, t_g, m, dt_g), _slope(v_e, t_g, m, dt_g)
     speed = np.hypot(v_n, v_e)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -279,7 +289,7 @@ def _signals(t_i, yaw, f_h, t_g, v_n, v_e, m, dt_g, min_speed, width) -> _Signal
     n_avg = max(1, int(round(width / dt_i))) | 1
     yaw_s, f_s = moving_mean(yaw, n_avg), moving_mean(f_h, n_avg)
     n_sway = int(round(SWAY_SPAN_S / dt_g))
-    if n_sway >= 2:             # the gait's sway, alike on both sides (GNSS at 2 Hz or more)
+    if gait and n_sway >= 2:    # a walker's sway, alike on both sides (GNSS at 2 Hz or more)
         n_i = max(1, int(round(n_sway * dt_g / dt_i))) | 1      # odd: centred
         yaw_s = moving_mean(moving_mean(yaw_s, n_i), n_i)
         f_s = moving_mean(moving_mean(f_s, n_i), n_i)
@@ -349,6 +359,8 @@ def _detrend(x: np.ndarray, t: np.ndarray, lab: np.ndarray, n_lab: int) -> np.nd
     out = np.zeros_like(x)
     for j in range(n_lab):
         sel = lab == j
+        if not sel.any():
+            continue
         tt = t[sel] - t[sel].mean()
         xs = x[sel] - x[sel].mean()
         d = float(tt @ tt)
@@ -510,7 +522,7 @@ def _refine(sig: _Signals, weights, center: float, half: float, n: int = 41, sel
 
 def _candidate(t_i, yaw, f_h, t_g, v_n, v_e, m, dt_g, *, source, span, width, min_speed,
                max_shift, gait=False) -> tuple[ClockOffset, _Signals | None]:
-    sig = _signals(t_i, yaw, f_h, t_g, v_n, v_e, m, dt_g, min_speed, width)
+    sig = _signals(t_i, yaw, f_h, t_g, v_n, v_e, m, dt_g, min_speed, width, gait)
     if sig.used < 20:
         return ClockOffset(None, 0.0, None, sig.used, "no overlap of moving GNSS epochs with the "
                            f"IMU (fewer than 20 epochs at {min_speed:.2g} m/s or more)",
@@ -525,7 +537,7 @@ def _candidate(t_i, yaw, f_h, t_g, v_n, v_e, m, dt_g, *, source, span, width, mi
     tgrid = tg0 + h * np.arange(ng)
     j = np.clip(np.searchsorted(t_g, tgrid), 1, t_g.size - 1)
     near = np.minimum(tgrid - t_g[j - 1], t_g[j] - tgrid) <= 0.75 * dt_g
-    rhos, zs = [], []
+    rhos, zs, ns = [], [], []
     for x, y in zip(sig.imu, sig.gnss):
         with np.errstate(invalid="ignore", divide="ignore"):
             xb = np.bincount(idx, weights=x, minlength=ni) / cnt
@@ -534,12 +546,14 @@ def _candidate(t_i, yaw, f_h, t_g, v_n, v_e, m, dt_g, *, source, span, width, mi
         ok = near & fin[j - 1] & fin[j]
         yg[~ok] = np.nan
         min_ov = int(max(10.0 * sig.width / h, 0.3 * np.count_nonzero(ok)))
-        rhos.append(_masked_ncc(xb, yg, min_ov))
+        r, n = _masked_ncc(xb, yg, min_ov)
+        rhos.append(r)
+        ns.append(n * h / sig.width)            # independent pairs
     lags = np.arange(-(ni - 1), ng)
     delta = tg0 - ti0 + lags * h
     inside = np.ones(lags.size, bool) if max_shift is None else np.abs(delta) <= max_shift
-    for r in rhos:
-        zs.append(_peak_stats(r, delta, inside)[4] if np.any(np.isfinite(r)) else 0.0)
+    for r, n in zip(rhos, ns):
+        zs.append(_peak_stats(r, delta, inside, n)[4] if np.any(np.isfinite(r)) else 0.0)
     # the signals weighted by how far their own peak stands out (z^2, from z = 3); the yaw
     # rate alone when neither does
     weights = tuple(max(0.0, z - 3.0) ** 2 for z in zs)
@@ -555,7 +569,7 @@ def _candidate(t_i, yaw, f_h, t_g, v_n, v_e, m, dt_g, *, source, span, width, mi
                            "IMU", **base), None
     with np.errstate(invalid="ignore", divide="ignore"):
         rho_all = np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
-    k, peak, exclusion, second, z = _peak_stats(rho_all, delta, inside)
+    k, peak, exclusion, second, z = _peak_stats(rho_all, delta, inside, ns[0])
     base.update(second=max(second, 0.0), z=z, exclusion=exclusion)
     if peak <= 0.0:
         return ClockOffset(None, peak, None, sig.used, "the yaw rate does not correlate "
@@ -572,6 +586,13 @@ def _candidate(t_i, yaw, f_h, t_g, v_n, v_e, m, dt_g, *, source, span, width, mi
     head = _heading_refine(sig, offset, max(0.5, 4 * h)) if gait else None
     base["second"] = max(second, 0.0)
     conf = _confidence(peak, second, z)
+    note = ""
+    if weights[0] == 0.0:       # the horizontal force alone: the yaw rate must not contradict
+        r_yaw = _rho_at(sig, np.array([offset]), (1.0, 0.0))[0]
+        if np.isfinite(r_yaw) and r_yaw < -0.3:
+            conf = min(conf, 0.5)
+            note = (f"the yaw rate correlates negatively ({r_yaw:.2f}) with the course rate at "
+                    "the horizontal force's best shift: a mirrored gyro axis?")
     n_indep = max(1.0, sig.used * dt_g / sig.width)
     if curv < 0 and peak > 0:
         s_curv = math.sqrt(max(1e-12, 1.0 - peak * peak) / (n_indep * peak * -curv))
@@ -603,7 +624,7 @@ def _candidate(t_i, yaw, f_h, t_g, v_n, v_e, m, dt_g, *, source, span, width, mi
         if len(parts) == 2 and abs(vals[0] - vals[1]) > 2.0 * math.hypot(parts[0][1], parts[1][1]):
             sigma = max(sigma, 0.5 * abs(vals[0] - vals[1]))   # what a delay does not model
         base["method"] = "heading" if len(parts) == 1 else "heading and horizontal force"
-    return ClockOffset(offset, peak, sigma, sig.used, "", confidence=conf, **base), sig
+    return ClockOffset(offset, peak, sigma, sig.used, note, confidence=conf, **base), sig
 
 
 def _drift(est: ClockOffset, sig: _Signals) -> ClockOffset:
@@ -718,10 +739,11 @@ def motion_time_offset(t_imu: np.ndarray, yaw_rate: np.ndarray, f_horizontal: np
     def key(c):
         est = c[0]
         if est.offset is None:
-            return (0, est.correlation)
-        if est.confidence >= OFFSET_DECIDED:
-            return (2, est.correlation)         # the clearest motion match
-        return (1, est.confidence)
+            return (0, est.correlation, 0.0)
+        if est.confidence >= OFFSET_DECIDED:    # the most precise of the decided (sigmas
+            # below the floor are alike), then the best correlated
+            return (2, -max(est.sigma, SIGMA_FLOOR_S), est.correlation)
+        return (1, est.confidence, 0.0)
 
     best, sig = max(cands, key=key)
     others = []
@@ -738,15 +760,31 @@ def motion_time_offset(t_imu: np.ndarray, yaw_rate: np.ndarray, f_horizontal: np
         # course by l_x / v, a car's sideslip follows the turn (a few ms each); and the
         # difference to the other GNSS source when both decide
         floor = SIGMA_FLOOR_S
-        for _, o_off, _, o_conf in others:
-            if o_conf >= OFFSET_DECIDED:
-                floor = max(floor, 0.5 * abs(o_off - best.offset))
+        for _, o_off, o_sig, o_conf in others:
+            d = abs(o_off - best.offset)
+            if o_conf >= OFFSET_DECIDED and d > 3.0 * math.hypot(o_sig, best.sigma):
+                floor = max(floor, 0.5 * d)     # the sources disagree beyond their sigmas
         best = replace(best, sigma=float(max(best.sigma, floor)))
     if best.offset is not None and best.confidence < OFFSET_DECIDED and not best.note:
         best = replace(best, note=f"the peak does not stand out (correlation {best.correlation:.2f}, "
                        f"next best {best.second:.2f}, {best.z:.1f} sd above the other lags)")
     if drift and best.offset is not None and sig is not None:
-        best = _drift(best, sig)
+        # the drift from the windows of each source's decided estimate: the one whose window
+        # offsets scatter least about their line
+        tries = [_drift(best, sig)]
+        for src in ("velocities", "positions"):
+            mine = [c for c in cands if c[0].source == src and c[0].source != best.source
+                    and c[0].offset is not None and c[0].confidence >= OFFSET_DECIDED]
+            if mine:
+                e, sg = max(mine, key=key)
+                tries.append(_drift(e, sg))
+        with_drift = [e for e in tries if e.drift is not None]
+        if with_drift:
+            d = min(with_drift, key=lambda e: e.drift_sigma)
+            best = replace(best, drift=d.drift, drift_sigma=d.drift_sigma, offset0=d.offset0,
+                           windows=d.windows, sigma=max(best.sigma, d.sigma))
+        else:
+            best = replace(best, windows=tries[0].windows)
     return best
 
 

@@ -378,7 +378,15 @@ def test_drive_0708_found_without_being_told():
     assert value["accel_units"] == fmt["units"]["accel"] == "g"
     assert value["gyro_units"] == fmt["units"]["gyro"] == "deg/s"
     assert value["time_unit"] == {"unit": fmt["units"]["time"], "scale": 1.0}
-    assert value["time_base"] == "tick"
+    # the ms tick clock, put on GPS time by the RTKLIB time tag beside it: at mid-log
+    # (t_ms = 536 s) within 0.1 s of the README's map less its -0.125 s IMU latency (the tag
+    # gives the receive times, which the latency precedes)
+    assert value["time_base"] == "gps_week_seconds"
+    assert "tick clock" in f["time_base"]["evidence"]
+    tag = value["time_tag"]
+    assert f["time_tag"]["decided"] and tag["week"] == 2374
+    readme = 242999.736608 + 1.000291666797 * 536.0
+    assert tag["offset"] + tag["scale"] * 536.0 == pytest.approx(readme + 0.125, abs=0.1)
     assert value["sample_rate"] == pytest.approx(100.0, rel=1e-3)
     assert value["kind"] == "rate"
     roles = value["roles"]
@@ -426,3 +434,170 @@ def test_drive_0708_sample_excerpt():
     assert off["decided"]
     assert off["value"]["offset"] + 322.0 * (off["value"]["scale"] - 1.0) == pytest.approx(
         242999.736608 + 0.000291666797 * 322.0, abs=0.2)
+
+
+# ---------------------------------------------------------------------------------------------
+# gyro biases at the Earth rate, ROS message logs, a tick clock with its RTKLIB time tag
+
+
+@pytest.fixture(scope="module")
+def tactical(tmp_path_factory):
+    """A tactical-grade rate log of the drive (quiet enough at rest that its mean, gyro bias
+    included, is compared with the Earth rate)."""
+    from insproc.io.csv import read_imu
+
+    root = tmp_path_factory.mktemp("inspect-bias")
+    out = simulate(root, "rate", "tactical", 9)
+    return root, out, read_imu(out / "imu.csv")
+
+
+def _with_bias(imu, bias_rad_s: float, path: Path) -> Path:
+    """The FRD rad/s log with a constant gyro bias of that magnitude (an oblique axis)."""
+    from dataclasses import replace
+
+    from insproc.io.csv import write_imu
+
+    u = np.array([0.6, -0.48, 0.64]) / np.linalg.norm([0.6, -0.48, 0.64])
+    write_imu(replace(imu, gyro=imu.gyro + bias_rad_s * u), path)
+    return path
+
+
+@pytest.mark.parametrize("bias", ["earth_rate_rad_s", "earth_rate_in_deg_s"])
+@pytest.mark.parametrize("with_gnss", [False, True])
+def test_a_gyro_bias_at_the_earth_rate_does_not_fool_the_units(tactical, bias, with_gnss):
+    """rad/s logs whose gyro bias is the Earth rate (7.29e-5 rad/s), or the number the Earth
+    rate has in deg/s (0.00418: the rest periods then match deg/s): the turns (a_lat / omega
+    gives the speed) and the GNSS course decide rad/s, and the report says when the rest
+    periods disagree."""
+    from insproc import earth
+
+    root, out, imu = tactical
+    b = earth.OMEGA_IE if bias == "earth_rate_rad_s" else earth.OMEGA_IE / (np.pi / 180)
+    log = _with_bias(imu, b, root / f"{bias}.csv")
+    r = inspect_json(log, *(("--gnss", out / "gnss.csv") if with_gnss else ()))
+    g = r["findings"]["gyro_units"]
+    assert g["value"] == "rad/s" and g["decided"], g["evidence"]
+    if bias == "earth_rate_in_deg_s":
+        assert "the motion decides" in g["evidence"]
+    assert r["units"]["gyro"] == "rad/s"
+
+
+def _ros_log(tmp: Path, imu, kind: str, t0: float = UNIX0_S) -> Path:
+    """The drive as sensor_msgs/Imu messages (FLU message frame, Unix header stamps) in an
+    MCAP, a ROS 2 bag folder or a ROS 1 bag."""
+    from tests.mcap_helpers import imu_msg, write_log
+
+    flu = np.diag([1.0, -1.0, -1.0])
+    msgs = [(t0 + t, imu_msg(t0 + t, w, f)) for t, w, f in
+            zip(imu.time, imu.gyro @ flu, imu.accel @ flu)]
+    log = write_log(tmp / "imu.mcap", {"/imu/data": ("sensor_msgs/msg/Imu", msgs)})
+    if kind == "mcap":
+        return log
+    helpers = pytest.importorskip("tests.rosbag_helpers")
+    pytest.importorskip("rosbags")
+    if kind == "ros2":
+        return helpers.write_ros2_bag(tmp / "bag2", helpers.mcap_messages(log))
+    return helpers.write_ros1_bag(tmp / "imu.bag", helpers.mcap_messages(log))
+
+
+@pytest.mark.parametrize("kind", ["mcap", "ros1", "ros2"])
+def test_ros_imu_messages_are_read_by_their_convention(world, tmp_path, kind):
+    """sensor_msgs/Imu is rad/s, m/s^2, Unix time and FLU by definition (REP-103, REP-145):
+    inspect says so, with that reason, instead of guessing (the consumer gyro's rest periods
+    alone leave rad/s undecided)."""
+    from insproc.io.csv import read_imu
+
+    imu = read_imu(world["rates"] / "imu.csv")
+    r = inspect_json(_ros_log(tmp_path, imu, kind))
+    f = r["findings"]
+    want = {"gyro_units": "rad/s", "accel_units": "m/s^2", "kind": "rate",
+            "time_base": "unix", "axes": "FLU"}
+    for name, value in want.items():
+        assert f[name]["value"] == value and f[name]["decided"], (name, f[name])
+        assert "sensor_msgs/Imu convention" in f[name]["evidence"]
+    assert f["time_unit"]["value"] == {"unit": "s", "scale": 1.0}
+    assert f["stationary"]["value"][0][0] == pytest.approx(UNIX0_S, abs=0.02)
+    assert r["config"]["imu"]["format"]["axes"] == "FLU"
+
+
+#: GPS week and seconds of week of the tick-clock log's t = 0 (its logger starts 0.5 s before)
+TAG_WEEK, TAG_SOW0 = 2374, 345_600.5
+
+
+def write_rtklib_tag(path: Path, start_gps_1970_s: float, records, tick_f: int = 987_654):
+    """An RTKLIB time-tag file as a 64-bit stream logger writes it: the 64-byte header
+    ("TIMETAG RTKLIB <version>", the start tick in its last 4 bytes), the start time (time_t
+    and fraction, GPS time counted from 1970), then (tick [ms] since the start, file size
+    after the chunk) per chunk."""
+    import struct
+
+    whole = int(start_gps_1970_s)
+    head = b"TIMETAG RTKLIB 2.4.3".ljust(60, b"\0") + struct.pack("<I", tick_f)
+    body = struct.pack("<qd", whole, start_gps_1970_s - whole)
+    body += b"".join(struct.pack("<IQ", tick, fpos) for tick, fpos in records)
+    path.write_bytes(head + body)
+    return path
+
+
+@pytest.fixture(scope="module")
+def tagged(world):
+    """The rate drive as a ms tick-clock log (no header) with a .tag beside it: chunks of ten
+    rows written 4-30 ms after their last sample."""
+    lay = BY_NAME["L03-flu-deg-ms2-noheader-tick"]
+    log = world["root"] / "tagged.csv"
+    from insproc.io.csv import read_imu
+
+    imu = read_imu(world["rates"] / "imu.csv")
+    write_layout(lay, imu, log)
+    lines = log.read_bytes().splitlines(keepends=True)
+    ends = np.cumsum([len(x) for x in lines])
+    rng = np.random.default_rng(11)
+    start = 315_964_800.0 + TAG_WEEK * 604_800.0 + TAG_SOW0 - 0.5
+    recs = [(int(round((imu.time[k] + rng.uniform(0.004, 0.030) + 0.5) * 1000.0)), int(ends[k]))
+            for k in range(9, len(lines), 10)]
+    write_rtklib_tag(Path(str(log) + ".tag"), start, recs)
+    return log, imu
+
+
+def test_a_tick_clock_log_with_its_rtklib_time_tag(tagged, tmp_path):
+    """LOG.tag beside a tick-clock log: inspect reads it as the map of the ticks to GPS
+    seconds of week (within the chunks' 4 ms least latency), the snippet names it, and the
+    log read through the snippet is on GPS time."""
+    log, imu = tagged
+    r = inspect_json(log)
+    f = r["findings"]
+    tag = f["time_tag"]
+    assert tag["decided"], tag["evidence"]
+    want = TAG_SOW0 - TICK0_MS / 1000.0                # t_gps = offset + t_ticks [s]
+    assert tag["value"]["offset"] == pytest.approx(want, abs=0.01)
+    assert tag["value"]["scale"] == pytest.approx(1.0, abs=1e-4)
+    assert tag["value"]["week"] == TAG_WEEK
+    assert f["time_base"]["value"] == "gps_week_seconds" and f["time_base"]["decided"]
+    fmt = r["config"]["imu"]["format"]
+    assert fmt["time"] == {"tag": log.name + ".tag"}
+    assert r["verified"]["ok"], r["verified"]
+    from insproc.io.columnmap import ColumnMap
+    from insproc.io.csv import read_imu
+
+    got = read_imu(log, ColumnMap.from_dict(fmt))
+    np.testing.assert_allclose(got.time, TAG_SOW0 + imu.time, rtol=0, atol=0.01)
+
+
+def test_the_time_tag_from_the_config_and_its_errors(tagged, tmp_path):
+    from insproc.errors import ConfigError, DataError
+    from insproc.io.columnmap import ColumnMap
+    from insproc.io.csv import read_imu
+
+    log, imu = tagged
+    fmt = {"header": False, "columns": {"time": 0, "gyro_x": 1, "gyro_y": 2, "gyro_z": 3,
+                                        "accel_x": 4, "accel_y": 5, "accel_z": 6},
+           "units": {"time": "ms", "gyro": "deg/s"}, "axes": "FLU",
+           "time": {"tag": str(log) + ".tag"}}
+    got = read_imu(log, ColumnMap.from_dict(fmt))
+    assert got.time[0] == pytest.approx(TAG_SOW0, abs=0.01)
+    with pytest.raises(ConfigError, match="tag alone"):
+        ColumnMap.from_dict({**fmt, "time": {"tag": "x.tag", "offset": "1 s"}})
+    bad = tmp_path / "bad.tag"
+    bad.write_bytes(b"not a tag file at all, but long enough to be read" * 3)
+    with pytest.raises(DataError, match="TIMETAG"):
+        read_imu(log, ColumnMap.from_dict({**fmt, "time": {"tag": str(bad)}}))

@@ -7,7 +7,8 @@ import json
 import click
 
 #: Order of the findings in the report.
-ORDER = ("roles", "time_unit", "sample_rate", "jitter", "time_base", "kind", "accel_units",
+ORDER = ("roles", "time_unit", "sample_rate", "jitter", "time_base", "time_tag", "kind",
+         "accel_units",
          "gyro_units", "mag_units", "down", "forward", "axes", "stationary", "gnss_time_offset",
          "gps_utc")
 
@@ -19,9 +20,12 @@ ORDER = ("roles", "time_unit", "sample_rate", "jitter", "time_base", "kind", "ac
                    "for the time offset, the forward axis and the gyro units.")
 @click.option("--rate", "rate_hz", type=click.FloatRange(min=0.0, min_open=True), default=None,
               help="The IMU sample rate [Hz], when known.")
+@click.option("--tag", "tag_file", type=click.Path(dir_okay=False, exists=True), default=None,
+              help="RTKLIB time-tag file of the log (default: LOG.tag when it lies beside "
+                   "it): the tick clock's map to GPS time.")
 @click.option("--json", "as_json", is_flag=True, help="Print the findings as JSON on stdout.")
 def inspect_command(log: str, gnss_file: str | None, rate_hz: float | None,
-                    as_json: bool) -> None:
+                    tag_file: str | None, as_json: bool) -> None:
     """Detect the layout of the IMU log LOG (CSV with or without header, MCAP or ROS bag).
 
     Reports, each with a confidence and its evidence: the column roles, the sample rate and
@@ -78,6 +82,7 @@ def inspect_command(log: str, gnss_file: str | None, rate_hz: float | None,
             result = ins.inspect_table(table.values, name_roles=roles, names=table.names,
                                        hints=hints, rate_hz=rate_hz, gnss=gnss_motion,
                                        gnss_time_base=gnss_base, gnss_check=gnss_check)
+            result = sniff.with_time_tag(log, table, result, tag_file)
     except DataError as exc:
         if exc.source is None:
             raise DataError(exc.message, source=log, hint=exc.hint) from None
@@ -140,6 +145,9 @@ def format_report(record: dict) -> str:
             value = f"{len(value)} periods"
         elif isinstance(value, dict) and name == "time_unit":
             value = value["unit"] + (f" x {value['scale']:.9g}" if value["scale"] != 1 else "")
+        elif isinstance(value, dict) and name == "time_tag":
+            value = (f"{value['file']}: t_gps = {value['offset']:.6f} s + "
+                     f"{value['scale']:.9g} t_file (GPS week {value['week']})")
         elif isinstance(value, dict) and name == "gnss_time_offset":
             value = (f"t_gnss = {value['offset']:.4f} s + {value['scale']:.9g} t_imu")
         state = "" if f["decided"] else "   UNDECIDED"

@@ -1,0 +1,109 @@
+"""The IMU clock offset of a body-worn walker (build item 2 of the slow-platform work): a
+two-minute walk with turns, consumer IMU, phone-grade GNSS at 4 Hz (3 m, 0.2 m/s), its IMU
+log stamped 2.5 s early.  The one estimator (sensors.clock.motion_time_offset) must find the
+offset within 20 ms through `insproc inspect --gnss` and through the run's
+imu.estimate_time_offset, and refuse a yaw rate that correlates only negatively."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from insproc.cli.main import cli
+
+OFFSET_S = 2.5             # t_gnss = t_imu + OFFSET_S
+TOL_S = 0.020
+
+SCENARIO = """
+name: walk-clock-offset
+seed: 21
+start: {position: [52.2, 0.12, 20], heading: 30 deg}
+platform: pedestrian
+gait: {mount: body, step_length: 0.75 m, step_frequency: 1.85 Hz, cadence_variation: 3 %,
+       length_variation: 2 %}
+imu: {rate: 100 Hz, kind: rate, grade: consumer}
+gnss: {rate: 4 Hz, sigma: [3, 3, 6], velocity_sigma: 0.2 m/s, fix: 1}
+segments:
+  - stationary: {duration: 2 s}
+  - walk: {duration: 20 s}
+  - turn: {angle: 90 deg, rate: 45 deg/s}
+  - walk: {duration: 15 s, step_length: 0.85 m, step_frequency: 2.05 Hz}
+  - turn: {angle: -90 deg, rate: 45 deg/s}
+  - walk: {duration: 15 s, step_length: 0.62 m, step_frequency: 1.6 Hz}
+  - turn: {angle: 90 deg, rate: 45 deg/s}
+  - walk: {duration: 15 s}
+  - turn: {angle: 180 deg, rate: 60 deg/s}
+  - walk: {duration: 20 s}
+  - turn: {angle: -90 deg, rate: 45 deg/s}
+  - walk: {duration: 15 s}
+"""
+
+
+def invoke(args):
+    from click.testing import CliRunner
+
+    return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
+
+
+@pytest.fixture(scope="module")
+def walk(tmp_path_factory):
+    from insproc.io.csv import read_gnss, read_imu, read_trajectory, write_imu
+
+    root = tmp_path_factory.mktemp("walk-clock")
+    (root / "walk.yaml").write_text(SCENARIO)
+    res = invoke(["simulate", root / "walk.yaml", "-o", root / "sim", "--quiet"])
+    assert res.exit_code == 0, res.output
+    imu = read_imu(root / "sim" / "imu.csv")
+    early = replace(imu, time=imu.time - OFFSET_S)
+    write_imu(early, root / "imu_early.csv")
+    return {"root": root, "imu": imu, "early": early, "gnss": read_gnss(root / "sim" / "gnss.csv"),
+            "truth": read_trajectory(root / "sim" / "truth.csv")}
+
+
+def test_inspect_finds_the_walkers_clock_offset(walk):
+    res = invoke(["inspect", walk["root"] / "imu_early.csv", "--gnss",
+                  walk["root"] / "sim" / "gnss.csv", "--json"])
+    assert res.exit_code == 0, res.output
+    f = json.loads(res.stdout)["findings"]["gnss_time_offset"]
+    assert f["decided"], f["evidence"]
+    assert abs(f["value"]["offset"] - OFFSET_S) < TOL_S, f
+    assert "positive correlation" in f["evidence"]
+
+
+def test_the_run_estimates_it_with_the_same_estimator(walk):
+    """imu.estimate_time_offset (searching +-10 s by default, imu.time_offset_search) on the
+    early log: within 20 ms, with a moving threshold of walking speed."""
+    from insproc.cli.common import load_run_config
+    from insproc.pipeline.run import RunInputs, run
+
+    truth = walk["truth"]
+    cfg = load_run_config(None, {
+        "imu.grade": "consumer", "imu.estimate_time_offset": True,
+        "init.position": [float(np.degrees(truth.L_b[0])), float(np.degrees(truth.lambda_b[0])),
+                          float(truth.h_b[0])],
+        "init.attitude": [float(x) for x in np.degrees(truth.euler()[0])],
+        "smoother.method": "none", "integrity.input_checks": False}, {})
+    res = run(cfg, RunInputs(imu=walk["early"], gnss=walk["gnss"]))
+    rec = res.info["initial_state"]["imu_time_offset"]
+    assert rec["estimated_s"] is not None, rec
+    assert abs(rec["estimated_s"] - OFFSET_S) < TOL_S, rec
+    assert rec["applied_s"] == rec["estimated_s"]
+    assert rec["min_speed_m_s"] < 1.0 and rec["confidence"] >= 0.8
+
+
+def test_a_negative_correlation_is_no_match(walk):
+    """The yaw rate turned over (a mirrored axis): at the true offset it correlates at -0.9
+    with the course rate; that is not taken for a match."""
+    from insproc.sensors.clock import imu_time_offset
+
+    imu, g = walk["early"], walk["gnss"]
+    f_b, w_b = imu.as_rates()
+    right = imu_time_offset(imu.time, w_b, f_b, g.time, g.L_a, g.lambda_a, g.v_ea_n)
+    assert right.offset is not None and right.correlation > 0.6
+    mirrored = imu_time_offset(imu.time, w_b * np.array([1.0, 1.0, -1.0]), f_b, g.time, g.L_a,
+                               g.lambda_a, g.v_ea_n)
+    assert mirrored.offset is None or mirrored.confidence < 0.8 or \
+        abs(mirrored.offset - OFFSET_S) > 0.5, mirrored
