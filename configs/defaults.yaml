@@ -278,7 +278,7 @@ smoother:
   # backward pass after the forward filter: rts (Rauch-Tung-Striebel; trajectory.csv is then the smoothed solution, forward.csv the forward one) or none
   method: rts
 pdr:
-  # insproc run: the PDR steps' speeds (length over duration, along the body's forward axis) as a measurement of the forward filter, through the odometry model at nhc.lever_arm
+  # insproc run: the PDR strides' speeds (two steps' length over their duration) against the INS velocity averaged over each stride, and zero speed across the walking direction once its offset from the device's yaw is learned while GNSS is good (any way of carrying the device)
   aiding: false
   # insproc pdr: step length from the model of eq. 102 (model: c0 + cf f + cs var(f) + ch |dh| per motion type) or one fixed length (fixed: pdr.step_length)
   step_model: model
