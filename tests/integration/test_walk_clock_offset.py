@@ -107,3 +107,23 @@ def test_a_negative_correlation_is_no_match(walk):
                                g.lambda_a, g.v_ea_n)
     assert mirrored.offset is None or mirrored.confidence < 0.8 or \
         abs(mirrored.offset - OFFSET_S) > 0.5, mirrored
+
+
+@pytest.mark.parametrize("seed", [22, 24])
+def test_the_sigma_covers_other_walks(tmp_path, seed):
+    """Other noise draws of the same walk: the error is within three of the estimator's own
+    sigmas (the 0.2 m/s velocity noise leaves about 28 ms RMS of scatter: seeds 21-30 gave
+    -45 .. +38 ms, 3 of 10 within 20 ms, with sigmas of 39-50 ms; seed 21 above is one of the
+    closer ones)."""
+    from insproc.io.csv import read_gnss, read_imu
+    from insproc.sensors.clock import imu_time_offset
+
+    (tmp_path / "walk.yaml").write_text(SCENARIO.replace("seed: 21", f"seed: {seed}"))
+    res = invoke(["simulate", tmp_path / "walk.yaml", "-o", tmp_path / "sim", "--quiet"])
+    assert res.exit_code == 0, res.output
+    imu, g = read_imu(tmp_path / "sim" / "imu.csv"), read_gnss(tmp_path / "sim" / "gnss.csv")
+    f_b, w_b = imu.as_rates()
+    est = imu_time_offset(imu.time - OFFSET_S, w_b, f_b, g.time, g.L_a, g.lambda_a, g.v_ea_n)
+    assert est.offset is not None and est.confidence >= 0.8, est
+    assert abs(est.offset - OFFSET_S) < 3.0 * est.sigma, est
+    assert est.sigma < 0.1
