@@ -136,6 +136,8 @@ INCREMENT_GYRO_UNITS = {"rad/s": "rad", "deg/s": "deg", "deg/h": "deg"}
 #: Speeds of a platform in turns [m/s] (a walker or a rover from 0.5, a car up to 45): the
 #: speed implied by a_lat / omega must fall in here.
 TURN_SPEED_RANGE = (0.5, 45.0)
+#: Speeds of a walker or runner in turns [m/s] (the log's vertical force at step frequencies).
+WALK_SPEED_RANGE = (0.3, 8.0)
 #: Peak angular rates of a vehicle in motion [rad/s] (log-normal centre and spread factor).
 PEAK_RATE_RAD_S = (0.5, 6.0)
 #: Per-sample gyro noise of a real IMU at rest [rad/s] (navigation grade .. MEMS on an engine).
@@ -1068,7 +1070,8 @@ def decide_gyro_units(*, static_mean: np.ndarray | None, static_sd: float | None
                       gnss_ratio: float | None, tilt_ratio: float | None = None,
                       tilt_rho: float | None = None, down: np.ndarray | None = None,
                       latitude: float | None = None, increments: bool = False,
-                      unit_hint: str | None = None) -> Finding:
+                      unit_hint: str | None = None,
+                      turn_speed_range: tuple[float, float] = TURN_SPEED_RANGE) -> Finding:
     """Gyro units from the evidence of the module docstring.
 
     Parameters
@@ -1098,6 +1101,9 @@ def decide_gyro_units(*, static_mean: np.ndarray | None, static_sd: float | None
         Name the units of increments (rad, deg).
     unit_hint : str, optional
         A unit named in the header (a mild preference).
+    turn_speed_range : (float, float)
+        Plausible speeds in turns [m/s]: :data:`TURN_SPEED_RANGE`, or
+        :data:`WALK_SPEED_RANGE` for a walker's log.
 
     Returns
     -------
@@ -1114,7 +1120,7 @@ def decide_gyro_units(*, static_mean: np.ndarray | None, static_sd: float | None
                   f"{peak_motion:.3g} rad/s or {peak_motion * DEG:.3g} rad/s as deg/s")
     if turn_speed_raw is not None and turn_rho is not None and turn_rho > 0.4:
         for u, f in GYRO_UNITS.items():
-            scores[u] += _range_score(turn_speed_raw / f, *TURN_SPEED_RANGE, per_decade2=10.0)
+            scores[u] += _range_score(turn_speed_raw / f, *turn_speed_range, per_decade2=10.0)
         ev.append(f"in turns a_lat / omega = {turn_speed_raw:.4g} m/s^2 per file unit "
                   f"(correlation {turn_rho:.2f}): speed {turn_speed_raw:.3g} m/s as rad/s, "
                   f"{turn_speed_raw / DEG:.3g} m/s as deg/s")
@@ -1282,7 +1288,8 @@ def _axis_text(v: np.ndarray) -> str:
 
 def decide_axes(*, f_static: np.ndarray | None, static_source: str, t_blocks: np.ndarray,
                 f_blocks: np.ndarray, w_blocks: np.ndarray, moving: np.ndarray,
-                departure: tuple[int, int] | None, gnss_fr: tuple | None = None) -> dict:
+                departure: tuple[int, int] | None, gnss_fr: tuple | None = None,
+                walker: bool = False) -> dict:
     """Down axis, forward axis and the sensor-to-body matrix (module docstring).
 
     Parameters
@@ -1303,6 +1310,9 @@ def decide_axes(*, f_static: np.ndarray | None, static_source: str, t_blocks: np
         Block range of the first seconds after the first rest period.
     gnss_fr : tuple, optional
         ``(F, R, quality_text, r2)`` from the GNSS regression (sensor axes).
+    walker : bool
+        The log is a walker's (:func:`insproc.sensors.clock.gait_fraction`): the departure
+        does not test the forward sign (the trunk leans as it walks off).
 
     Returns
     -------
@@ -1373,7 +1383,10 @@ def decide_axes(*, f_static: np.ndarray | None, static_source: str, t_blocks: np
             conf = 0.5
             ev.append(f"no usable turns: forward taken along the largest horizontal "
                       f"acceleration ({_axis_text(F)}); its sign from the departure only")
-        if departure is not None:
+        if departure is not None and walker and R is not None:
+            ev.append("a walker (most of the vertical force at step frequencies): the "
+                      "trunk's lean when walking off makes the departure no test of the sign")
+        elif departure is not None:
             a0, a1 = departure
             dep = float(np.mean(fh[a0:a1] @ F)) if a1 > a0 else 0.0
             if abs(dep) > 0.05:
@@ -1644,6 +1657,12 @@ def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
         k0 = int(np.searchsorted(b_start, end0))
         departure = (k0, min(kb, k0 + max(2, round(4.0 / (size * dt)))))
     wb = wm - (w_static if w_static is not None else 0.0)
+    walker = False
+    if f_static is not None:
+        from insproc.sensors.clock import GAIT_FRACTION, gait_fraction
+
+        d0 = -f_static / max(float(np.linalg.norm(f_static)), 1e-300)
+        walker = gait_fraction(t_s, f_si @ d0) >= GAIT_FRACTION
     gnss_fr = None
     offset_info = None
     d_guess = None if f_static is None else -f_static / max(np.linalg.norm(f_static), 1e-300)
@@ -1676,7 +1695,8 @@ def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
                         f"{np.linalg.norm(B[0]):.2f} and {np.linalg.norm(B[1]):.2f})")
                 gnss_fr = (B[0], B[1], text, r2)
     ax = decide_axes(f_static=f_static, static_source=source, t_blocks=b_start, f_blocks=fm,
-                     w_blocks=wb, moving=moving, departure=departure, gnss_fr=gnss_fr)
+                     w_blocks=wb, moving=moving, departure=departure, gnss_fr=gnss_fr,
+                     walker=walker)
     findings["down"] = ax["down"]
     findings["forward"] = ax["forward"]
     findings["axes"] = ax["axes"]
@@ -1704,7 +1724,8 @@ def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
         peak_motion=peak, turn_speed_raw=ax["turn"]["speed_raw"], turn_rho=ax["turn"]["rho"],
         gnss_ratio=gnss_ratio, tilt_ratio=tilt[0], tilt_rho=tilt[1], down=d_guess,
         latitude=gnss.latitude if gnss is not None else None,
-        increments=kind == "increment", unit_hint=hints.get("gyro_unit"))
+        increments=kind == "increment", unit_hint=hints.get("gyro_unit"),
+        turn_speed_range=WALK_SPEED_RANGE if walker else TURN_SPEED_RANGE)
 
     # 5. time base and GNSS offset
     tb = time_base(float(t_s[0]), float(t_s[-1]), samp.integer and unit != "s", unit,

@@ -127,3 +127,22 @@ def test_the_sigma_covers_other_walks(tmp_path, seed):
     assert est.offset is not None and est.confidence >= 0.8, est
     assert abs(est.offset - OFFSET_S) < 3.0 * est.sigma, est
     assert est.sigma < 0.1
+
+
+@pytest.mark.parametrize("unit", ["rad/s", "deg/s"])
+def test_inspect_reads_the_walkers_log_without_gnss(walk, unit):
+    """The body-worn walker's log alone: gyro units from the turns at walking speed (a_lat /
+    omega = 1.2 m/s as rad/s, 68 m/s as deg/s: no walker), FRD axes (the trunk's lean when it
+    walks off is no test of the forward sign)."""
+    from insproc.io.csv import write_imu
+
+    path = walk["root"] / f"walk_{unit.replace('/', '_')}.csv"
+    imu = walk["early"]
+    factor = 1.0 if unit == "rad/s" else 180.0 / np.pi
+    write_imu(replace(imu, gyro=imu.gyro * factor), path)
+    res = invoke(["inspect", path, "--json"])
+    assert res.exit_code == 0, res.output
+    r = json.loads(res.stdout)
+    f = r["findings"]
+    assert f["gyro_units"]["value"] == unit and f["gyro_units"]["decided"], f["gyro_units"]
+    assert f["axes"]["value"] == "FRD" and f["axes"]["decided"], f["axes"]
