@@ -1126,9 +1126,11 @@ def decide_gyro_units(*, static_mean: np.ndarray | None, static_sd: float | None
                   f"{turn_speed_raw / DEG:.3g} m/s as deg/s")
     elif turn_speed_raw is not None:
         ev.append("lateral acceleration and yaw rate are not correlated enough to use")
+    gnss_scores = {u: 0.0 for u in GYRO_UNITS}
     if gnss_ratio is not None and gnss_ratio > 0:
         for u, f in GYRO_UNITS.items():
-            scores[u] += 2.0 * _log_ratio_score(gnss_ratio * f, 1.0, 1.25)
+            gnss_scores[u] = 2.0 * _log_ratio_score(gnss_ratio * f, 1.0, 1.25)
+            scores[u] += gnss_scores[u]
         ev.append(f"yaw rate / GNSS course rate = {gnss_ratio:.4g} (1 for rad/s, "
                   f"{1 / DEG:.4g} for deg/s)")
     if tilt_ratio is not None and tilt_rho is not None and tilt_rho >= 0.5:
@@ -1138,6 +1140,17 @@ def decide_gyro_units(*, static_mean: np.ndarray | None, static_sd: float | None
                   f"{tilt_ratio:.4g} (correlation {tilt_rho:.2f}; 1 for rad/s, "
                   f"{1 / DEG:.4g} for deg/s)")
     motion = dict(scores)                 # what the motion says, before the rest periods
+    if gnss_ratio is not None and gnss_ratio > 0:
+        imu_only = {u: motion[u] - gnss_scores[u] for u in motion}
+        i_best = max(imu_only, key=imu_only.get)
+        g_best = max(gnss_scores, key=gnss_scores.get)
+        i_gap = imu_only[i_best] - max(v for k, v in imu_only.items() if k != i_best)
+        if i_best != g_best and i_gap >= 2.0:
+            ev.append(f"the GNSS course says {g_best}, the IMU's own motion {i_best}: the "
+                      "GNSS course, which measures the scale, decides")
+            for u in scores:
+                scores[u] -= imu_only[u]
+            motion = dict(gnss_scores)
     if static_mean is not None and static_sd is not None and static_count > 0:
         m_raw = float(np.linalg.norm(static_mean))
         se_raw = static_sd / math.sqrt(max(static_count / 10.0, 1.0))
