@@ -49,7 +49,9 @@ def apply_imu_time_offset(config, imu: ImuData, gnss: GnssData | None) -> tuple[
                       gnss_epochs=est.epochs, source=est.source, min_speed_m_s=est.min_speed,
                       method=f"motion against the GNSS {est.source or 'track'}: yaw rate "
                              "against course rate, then heading against course"
-                             if est.method == "heading" else
+                             + (" and horizontal force against track acceleration"
+                                if est.method == "heading and horizontal force" else "")
+                             if est.method.startswith("heading") else
                              f"motion correlation against the GNSS {est.source or 'track'}")
         if est.offset is None:
             record["note"] = f"not estimated: {est.note}; the configured offset is used"
