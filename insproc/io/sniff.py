@@ -42,12 +42,12 @@ __all__ = [
     "imu_format",
     "is_message_log",
     "mag_format",
+    "message_convention",
     "name_roles",
     "read_mcap_imu",
-    "message_convention",
-    "with_time_tag",
     "read_table",
     "verify_format",
+    "with_time_tag",
 ]
 
 #: Lines sampled to sniff the delimiter and the header.
@@ -478,7 +478,7 @@ def read_mcap_imu(path: str | os.PathLike[str]):
     return log.imu, log.gnss, log.info
 
 
-def with_time_tag(path: str, table: "Table | None", inspection, tag_path: str | None = None):
+def with_time_tag(path: str, table: Table | None, inspection, tag_path: str | None = None):
     """The inspection with a ``time_tag`` finding when an RTKLIB time-tag file is given or
     lies beside the log (``LOG.tag``): the tick clock's map to GPS seconds of week fitted
     from the rows' receive times (:mod:`insproc.io.timetag`); that map then replaces the

@@ -33,8 +33,16 @@ import numpy as np
 
 from insproc.errors import DataError
 
-__all__ = ["TimeTag", "read_tag", "row_end_offsets", "fit_time_map", "tag_beside",
-           "TimeMap", "time_map", "numeric_rows"]
+__all__ = [
+    "TimeMap",
+    "TimeTag",
+    "fit_time_map",
+    "numeric_rows",
+    "read_tag",
+    "row_end_offsets",
+    "tag_beside",
+    "time_map",
+]
 
 HEADER_BYTES = 64
 #: Unix time of the GPS epoch [s] (RTKLIB's gtime_t counts GPS time from 1970 as well).

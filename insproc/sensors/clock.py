@@ -42,6 +42,7 @@ when the two disagree beyond their sigmas); ``t_gnss = t_imu + offset``.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -50,8 +51,16 @@ import numpy as np
 from insproc import earth
 from insproc.timeseries import moving_mean
 
-__all__ = ["ClockOffset", "gnss_velocity_latency", "imu_time_offset", "motion_time_offset",
-           "moving_speed_threshold", "OFFSET_DECIDED", "white_noise_sigma", "gait_fraction"]
+__all__ = [
+    "OFFSET_DECIDED",
+    "ClockOffset",
+    "gait_fraction",
+    "gnss_velocity_latency",
+    "imu_time_offset",
+    "motion_time_offset",
+    "moving_speed_threshold",
+    "white_noise_sigma",
+]
 
 #: Confidence at which an offset is decided.
 OFFSET_DECIDED = 0.8
@@ -144,7 +153,7 @@ def _track_velocity(t_g: np.ndarray, L_a, lambda_a, span: float):
     """North and east velocity of a GNSS track from its positions (least-squares slope over
     ``span``, no lag), the slope's half-width in epochs and the epoch interval."""
     dt_g = float(np.median(np.diff(t_g)))
-    m = max(1, int(round(0.5 * span / dt_g)))
+    m = max(1, round(0.5 * span / dt_g))
     L = np.unwrap(np.asarray(L_a, float))
     lam = np.unwrap(np.asarray(lambda_a, float))
     R_N, R_E = earth.radii_of_curvature(float(np.median(L)))
@@ -286,11 +295,11 @@ def _signals(t_i, yaw, f_h, t_g, v_n, v_e, m, dt_g, min_speed, width,
     course_rate[~moving] = np.nan
     a_h[~moving] = np.nan
     dt_i = float(np.median(np.diff(t_i)))
-    n_avg = max(1, int(round(width / dt_i))) | 1
+    n_avg = max(1, round(width / dt_i)) | 1
     yaw_s, f_s = moving_mean(yaw, n_avg), moving_mean(f_h, n_avg)
-    n_sway = int(round(SWAY_SPAN_S / dt_g))
+    n_sway = round(SWAY_SPAN_S / dt_g)
     if gait and n_sway >= 2:    # a walker's sway, alike on both sides (GNSS at 2 Hz or more)
-        n_i = max(1, int(round(n_sway * dt_g / dt_i))) | 1      # odd: centred
+        n_i = max(1, round(n_sway * dt_g / dt_i)) | 1      # odd: centred
         yaw_s = moving_mean(moving_mean(yaw_s, n_i), n_i)
         f_s = moving_mean(moving_mean(f_s, n_i), n_i)
         course_rate = _masked_mean(course_rate, n_sway)
@@ -339,7 +348,7 @@ def _stretches(t: np.ndarray, ok: np.ndarray, max_gap: float, max_len: float,
     st = np.ones(t.size, bool) if straight is None else straight
     cur, start = 0, t[idx[0]]
     lab[idx[0]] = 0
-    for a, b in zip(idx[:-1], idx[1:]):
+    for a, b in itertools.pairwise(idx):
         if t[b] - t[a] > max_gap or (t[b] - start > max_len and st[b]):
             cur += 1
             start = t[b]
@@ -422,7 +431,7 @@ def _heading_refine(sig: _Signals, center: float, half: float, n: int = 81):
     for j in range(J):                      # unwrap within each stretch
         sel = lab == j
         chi[sel] = np.unwrap(sig.course[keep][sel])
-    n_sm = max(1, int(round(SWAY_SPAN_S / sig.dt_g)))
+    n_sm = max(1, round(SWAY_SPAN_S / sig.dt_g))
     chi_s = _smooth_stretches(chi, lab, J, n_sm)
     fin = np.isfinite(chi_s)
     if fin.sum() < 40:
@@ -563,7 +572,7 @@ def _candidate(t_i, yaw, f_h, t_g, v_n, v_e, m, dt_g, *, source, span, width, mi
     den = sum(w * np.isfinite(r) for w, r in zip(weights, rhos))
     with np.errstate(invalid="ignore", divide="ignore"):
         rho = np.where(inside & (den > 0), num / np.where(den > 0, den, 1.0), np.nan)
-    base = dict(source=source, span=span, min_speed=min_speed, weights=weights)
+    base = {"source": source, "span": span, "min_speed": min_speed, "weights": weights}
     if not np.any(np.isfinite(rho)):
         return ClockOffset(None, 0.0, None, sig.used, "no overlap of moving GNSS epochs with the "
                            "IMU", **base), None
@@ -635,7 +644,7 @@ def _drift(est: ClockOffset, sig: _Signals) -> ClockOffset:
         return est
     edges = np.linspace(t0, t1, 6)
     wins = []
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in itertools.pairwise(edges):
         tt = sig.t_g - est.offset
         r = _refine(sig, est.weights, est.offset, 0.5, 41, (tt >= a) & (tt < b))
         if r is None or r[1] < 0.5:
@@ -713,7 +722,7 @@ def motion_time_offset(t_imu: np.ndarray, yaw_rate: np.ndarray, f_horizontal: np
     for source, tt, vn0, ve0 in sources:
         for span in spans:
             if source == "velocities":
-                m = max(1, int(round(0.5 * span / dt_g)))
+                m = max(1, round(0.5 * span / dt_g))
                 vn, ve = vn0, ve0
                 width = 1.55 * m * dt_g        # the least-squares slope as a moving mean
             else:

@@ -1754,7 +1754,7 @@ def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
         else:
             oi = offset_info
             conf = oi.confidence
-            ev = (f"the IMU yaw rate matches the GNSS course rate"
+            ev = ("the IMU yaw rate matches the GNSS course rate"
                   + (" (and the horizontal specific force the track acceleration)"
                      if len(oi.weights) > 1 and oi.weights[1] > 0 else "")
                   + f", from the GNSS {oi.source}, with a positive correlation {oi.correlation:.2f} "

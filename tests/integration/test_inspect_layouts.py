@@ -553,7 +553,7 @@ def tagged(world):
     ends = np.cumsum([len(x) for x in lines])
     rng = np.random.default_rng(11)
     start = 315_964_800.0 + TAG_WEEK * 604_800.0 + TAG_SOW0 - 0.5
-    recs = [(int(round((imu.time[k] + rng.uniform(0.004, 0.030) + 0.5) * 1000.0)), int(ends[k]))
+    recs = [(round((imu.time[k] + rng.uniform(0.004, 0.030) + 0.5) * 1000.0), int(ends[k]))
             for k in range(9, len(lines), 10)]
     write_rtklib_tag(Path(str(log) + ".tag"), start, recs)
     return log, imu
@@ -588,7 +588,7 @@ def test_the_time_tag_from_the_config_and_its_errors(tagged, tmp_path):
     from insproc.io.columnmap import ColumnMap
     from insproc.io.csv import read_imu
 
-    log, imu = tagged
+    log, _ = tagged
     fmt = {"header": False, "columns": {"time": 0, "gyro_x": 1, "gyro_y": 2, "gyro_z": 3,
                                         "accel_x": 4, "accel_y": 5, "accel_z": 6},
            "units": {"time": "ms", "gyro": "deg/s"}, "axes": "FLU",
