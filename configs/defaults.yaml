@@ -105,8 +105,6 @@ integrity:
 alignment:
   # fine alignment after the coarse one: a quasi-stationary Kalman filter with zero-velocity, zero-position and zero-angular-rate updates over the stationary start refines roll, pitch, heading and the biases
   fine: true
-init:
-  # initial latitude, longitude [deg] and height [m]; default: first GNSS fix
   # shortest rest levelled over: at the start of the log, else the first such quasi-static window within alignment.search of it (the run then starts there) [s]
   min_static: 5.0
   # a quasi-static window for the levelling is searched for this long from the start of the log [s]
@@ -123,6 +121,8 @@ init:
   course_heading: forward
   # yaw 1-sigma of the orientation in the IMU messages (ROS sensor_msgs/Imu) where they declare no covariance [deg]
   reported_sigma: 10.0
+init:
+  # initial latitude, longitude [deg] and height [m]; default: first GNSS fix
   position: null
   # initial velocity north, east, down [m/s]; default: GNSS velocity or 0
   velocity: null
