@@ -748,8 +748,19 @@ def magnetic_heading(C_b_n: np.ndarray, m_b: np.ndarray, declination: float, sig
     levelling), and for a horizontal field it is ``-(0, 0, 1)``, the negative of the yaw
     sensitivity of a level body.  The tilt terms (``tan I`` is 1.7 at 60 deg inclination)
     are what couples roll and pitch errors into a compass heading; dropping them, as a
-    yaw-only ``H = -(0, 0, 1)`` does, is exact only for a horizontal field.  ``m~_n`` is
-    computed from the measured field and the INS attitude (first-order equivalent).
+    yaw-only ``H = -(0, 0, 1)`` does, is exact only for a horizontal field.
+
+    H is evaluated at the predicted field, as an EKF's measurement matrix is evaluated at
+    the predicted state and not at the measurement (book sec. 3.4.1): horizontal along the
+    declination, with the dip ``tan(I) = m~_D / hypot(m~_N, m~_E)`` of the measured field.
+    Taken from the measured ``m~_n``, the tilt row would carry the noise across the field,
+    ``H_E = tan(I) dm_E / H_h``, the very noise of the innovation (``nu = -dm_E / H_h``):
+    the E-tilt correction ``K_E nu`` then has the mean ``-P_EE tan(I) (sigma_m / H_h)^2 / S``
+    per update, of one sign whatever the noise (about the field's horizontal normal in
+    general).  At 10 Hz on a body walking straight that builds up degrees of tilt, held by
+    an accelerometer bias of the same effect, which the next turn releases as a horizontal
+    acceleration error of g times the tilt.  The dip's noise (``dm_N``, ``dm_D``) is
+    uncorrelated with the innovation to first order.
 
     Parameters
     ----------
@@ -787,8 +798,9 @@ def magnetic_heading(C_b_n: np.ndarray, m_b: np.ndarray, declination: float, sig
     psi_mb = np.arctan2(-m[1] * cr + m[2] * sr,                                    # eq. 62
                         m[0] * cp + m[1] * sr * sp + m[2] * cr * sp)
     z = wrap_angle(psi_mb + D - yaw)                                               # eq. 63
+    tan_dip = m_n[2] / np.sqrt(h2)
     H = np.zeros((1, layout.size))
-    H[0, layout.slices["att"]] = [m_n[2] * m_n[0] / h2, m_n[2] * m_n[1] / h2, -1.0]
+    H[0, layout.slices["att"]] = [tan_dip * np.cos(D), tan_dip * np.sin(D), -1.0]
     return Measurement("mag_heading", [z], H, np.diag(sig * sig), ("heading",))
 
 
