@@ -1,9 +1,14 @@
 """Self-alignment of slow platforms: walkers, a rover, a robot (no init.attitude given).
 
 Every case runs ``insproc run``'s Python function (pipeline.run.run) on a simulated log with
-the platform preset only (and the IMU grade), and compares the forward solution's yaw with
-the truth 30 s after the motion began (acceptance: within 5 deg), and the alignment's own
-heading with the truth at its epoch (within 3 of its sigmas and 5 deg).
+the platform preset only (and the IMU grade), and compares the yaw of both solutions, the
+forward filter's (forward.csv) and the smoothed one (trajectory.csv), with the truth 30 s
+after the motion began and its RMS from then on (acceptance: within 5 deg), and the
+alignment's own heading with the truth at its epoch (within 3 of its sigmas and 5 deg).  The
+forward filter holds the heading of a walker that starts walking only with the pedestrian
+aiding of its preset: the trunk's non-holonomic constraint (pedestrian-body), the magnetic
+heading updates of a hand-held device (pedestrian-handheld); the GNSS velocity of a straight
+walk hardly observes it.
 
 - walker, body-worn consumer IMU, GNSS at 4 Hz (1.5 m, 0.1 m/s), no magnetometer: 2 s at
   rest (the course of a straight stretch carried back to the start by the gyros) and none
@@ -66,9 +71,9 @@ def _yaw_errors(traj, truth) -> np.ndarray:
 
 
 def _measure(sim, config: dict, odometry=None, mag=True):
-    """Run without init.attitude: (alignment record, alignment yaw error [deg], yaw error of the
-    solution (trajectory.csv: smoothed) 30 s after the motion began [deg], RMS yaw error from
-    then on [deg]).  The forward solution's figures are printed."""
+    """Run without init.attitude: (alignment record, alignment yaw error [deg], and per
+    solution, smoothed (trajectory.csv) then forward (forward.csv), its yaw error 30 s after
+    the motion began and its RMS yaw error from then on [deg]); the figures are printed."""
     res = run(resolve_config(config), RunInputs(imu=sim.imu, gnss=sim.gnss,
                                                 mag=sim.mag if mag else None, odometry=odometry))
     rec = res.info["initial_state"]["alignment"]
@@ -86,21 +91,22 @@ def _measure(sim, config: dict, odometry=None, mag=True):
     print(f"\n{rec['method'][-1][:50]}...: alignment yaw error {align_err:+.2f} deg (sigma "
           f"{rec['sigma_yaw_deg']:.2f}); after {AFTER_MOTION_S:g} s of motion: smoothed {at:+.2f} "
           f"(RMS from then on {rms:.2f}), forward {at_f:+.2f} ({rms_f:.2f}) deg")
-    return rec, align_err, at, rms
+    return rec, align_err, figures
 
 
-def _check(rec, align_err, at, rms):
+def _check(rec, align_err, figures):
     assert abs(align_err) < min(YAW_LIMIT_DEG, 3.0 * rec["sigma_yaw_deg"])
-    assert abs(at) < YAW_LIMIT_DEG
-    assert rms < YAW_LIMIT_DEG
+    for solution, (at, rms) in zip(("smoothed", "forward"), figures):
+        assert abs(at) < YAW_LIMIT_DEG, (solution, at)
+        assert rms < YAW_LIMIT_DEG, (solution, rms)
 
 
-def _walker(name: str, rest: bool, **changes):
+def _walker(name: str, rest: bool, seed=None, **changes):
     data = yaml.safe_load((SCENARIOS / name).read_text())
     segments = data["segments"][:4]
     if not rest:
         segments = segments[1:]
-    return simulate(name, segments=segments, **changes)[1]
+    return simulate(name, seed, segments=segments, **changes)[1]
 
 
 @pytest.mark.parametrize("rest", [True, False], ids=["2s-rest", "walking-start"])
@@ -123,6 +129,42 @@ def test_hand_held_walker_aligns_from_the_magnetometer(mount, rest):
     rec, *figures = _measure(sim, _config("pedestrian-handheld", mag={"declination": "0.5 deg"}))
     assert rec["method"][-1].startswith("magnetic heading")
     assert rec["method"][0].startswith("levelling") == rest
+    _check(rec, *figures)
+
+
+def test_body_worn_nhc_sigmas_cover_the_gait():
+    """The pedestrian NHC of the pedestrian-body preset against the simulated trunk: its
+    velocity across the body x axis (sway, bounce, the yaw sway turning x off the path) is
+    within the preset's sigmas at every instant, and its mean over a second within what the
+    filter's updates in a second claim (sigma / sqrt(updates)): the constraint's time
+    correlation at the step frequency is covered."""
+    cfg = resolve_config(_config("pedestrian-body"))
+    assert cfg["nhc.enabled"]
+    truth = _walker("walker-body.yaml", False).truth
+    v_b = np.einsum("nji,nj->ni", truth.C_b_n, truth.v_eb_n)
+    walking = np.hypot(truth.v_eb_n[:, 0], truth.v_eb_n[:, 1]) >= cfg["nhc.min_speed"]
+    per_second = int(round(1.0 / float(np.median(np.diff(truth.time)))))
+    across = v_b[walking][:, 1:]
+    means = across[: across.shape[0] // per_second * per_second].reshape(-1, per_second, 2).mean(1)
+    updates = 1.0 / cfg["filter.interval"]
+    for i, key in enumerate(("nhc.sigma_lateral", "nhc.sigma_vertical")):
+        assert np.std(across[:, i]) < cfg[key], key
+        assert np.sqrt(np.mean(means[:, i] ** 2)) < cfg[key] / np.sqrt(updates), key
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+@pytest.mark.parametrize("mount", ["body", "pocket"])
+def test_walking_start_on_other_walks(mount, seed):
+    """Other realisations of a walk that starts walking (IMU errors, GNSS noise, gait): the
+    body-worn IMU with the course, a phone in the pocket with its magnetometer; both
+    solutions' yaw within the limit (the forward one held by the preset's pedestrian aiding)."""
+    if mount == "body":
+        sim = _walker("walker-body.yaml", False, seed)
+        rec, *figures = _measure(sim, _config("pedestrian-body"))
+    else:
+        sim = _walker("pedestrian-handheld-pocket.yaml", False, seed, gnss={"outages": []})
+        rec, *figures = _measure(sim, _config("pedestrian-handheld",
+                                              mag={"declination": "0.5 deg"}))
     _check(rec, *figures)
 
 
@@ -174,12 +216,12 @@ def test_robot_heading_from_the_orientation_in_its_imu_messages(robot):
     imu = replace(robot.imu, euler_reported=euler,
                   sigma_euler_reported=np.full(euler.shape, np.radians(3.0)))
     sim = replace(robot, imu=imu)
-    rec, align_err, at, rms = _measure(sim, _config("robot",
+    rec, align_err, figures = _measure(sim, _config("robot",
                                                     alignment={"course_heading": "unknown"}))
     assert rec["method"][-1].startswith("heading from the orientation in the IMU messages")
     assert rec["sigma_yaw_deg"] == pytest.approx(3.0)
     assert abs(align_err - 2.0) < 0.5
-    _check(rec, align_err, at, rms)
+    _check(rec, align_err, figures)
 
 
 def test_car_levelled_over_a_stop_after_the_start():
