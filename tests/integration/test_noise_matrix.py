@@ -165,12 +165,11 @@ def correct(name: str):
     return run_case(name, {})
 
 
-#: Cases whose acceptance rests on the guard (insproc.integrity.guard) rather than on the
-#: filter: a sigma too large is not the adaptive noise's to fix (it only inflates), and the
-#: guard reports one only beyond its sigma_too_large (30x by default).
-NEEDS_GUARD = {("walk", "gnss_pos_large"):
-               "GNSS position sigma 10x too large: RMS 3.0x with the guard silent (its "
-               "sigma_too_large threshold is 30x)"}
+#: Cases expected to fail the acceptance, with the figure that says why (xfail strict): none
+#: since the magnetic-heading H is evaluated at the predicted field (measurements.
+#: magnetic_heading) and a GNSS position sigma 10x too large fails the guard
+#: (GuardThresholds.gnss_position_too_large).
+NEEDS_GUARD: dict = {}
 
 
 def _params():
