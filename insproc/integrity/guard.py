@@ -33,7 +33,11 @@ innovation consistency (:func:`check_consistency`, type ``nis_consistency``)
     sigma ``sigma_too_large`` times too large.  The factor is the diagnostics' own (passed in:
     this layer does not import the report), not a second estimator.  Sigmas somewhat too large
     are the rule for pseudo-measurements (ZUPT, NHC: 3-11x on the shipped real logs) and only
-    make the solution conservative, hence the high default on that side.
+    make the solution conservative, hence the high default on that side.  Not so the GNSS
+    position's: the only absolute position of the run, given almost no weight, leaves the
+    position to the dead reckoning between fixes (a 10x too large sigma doubles the
+    horizontal RMS of the simulated car and walk of tests/integration/test_noise_matrix.py),
+    so that type fails from ``gnss_position_too_large``.
 sensor errors beyond the spec (:func:`check_sensor_errors`, types ``bias_beyond_spec``,
 ``scale_factor_beyond_spec``)
     An estimated accelerometer or gyro bias beyond ``bias_sigmas`` times the spec's 1-sigma
@@ -109,6 +113,8 @@ class GuardThresholds:
         Fewest NIS windows of a type for the consistency test.
     sigma_too_small, sigma_too_large : float [-]
         Sigma factor of the tuning diagnostics that, with the NIS windows, fails a type.
+    gnss_position_too_large : float [-]
+        ... a sigma too large of the GNSS position (the lower of it and ``sigma_too_large``).
     bias_sigmas : float [-]
         An estimated bias beyond this many spec sigmas is far beyond the spec.
     bias_share : float [-]
@@ -127,6 +133,7 @@ class GuardThresholds:
     min_windows: int = 3
     sigma_too_small: float = 3.0
     sigma_too_large: float = 30.0
+    gnss_position_too_large: float = 5.0
     bias_sigmas: float = 15.0
     bias_share: float = 0.1
     scale_sigmas: float = 15.0
@@ -355,15 +362,18 @@ def check_consistency(diagnostics: Mapping | None, *,
         hi = np.asarray(w["band_high"], dtype=float)
         start = np.asarray(w["start_s"], dtype=float)
         end = np.asarray(w["end_s"], dtype=float)
+        too_large = thresholds.sigma_too_large if name != "gnss_pos" else \
+            min(thresholds.sigma_too_large, thresholds.gnss_position_too_large)
         for side, bad, limit, word in (("too small", nis > hi, thresholds.sigma_too_small, "above"),
-                                       ("too large", nis < lo, thresholds.sigma_too_large, "below")):
+                                       ("too large", nis < lo, too_large, "below")):
             share = float(np.mean(bad))
             factor = factors.get(name, {}).get(side)
             if share < thresholds.nis_share or factor is None or factor < limit:
                 continue
             cause = ("the filter trusts these measurements (or its own prediction) too much"
                      if side == "too small" else
-                     "the filter gives these measurements almost no weight")
+                     "the filter gives these measurements almost no weight" +
+                     (" and its position is dead reckoning" if name == "gnss_pos" else ""))
             out.append(_finding(
                 name, "*", "nis_consistency", t0=float(start[bad][0]), t1=float(end[bad][-1]),
                 samples=int(np.count_nonzero(bad)),
