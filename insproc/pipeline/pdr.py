@@ -161,12 +161,14 @@ def _gnss_velocity(gnss: GnssData):
         if gnss.sigma_v_n is not None and np.any(np.isfinite(gnss.sigma_v_n[:, 0])):
             s = float(np.nanmedian(gnss.sigma_v_n[:, :2]))
         # the velocities' own scatter from epoch to epoch bounds a declared sigma that is too
-        # large (a walker's speed changes little in a GNSS interval)
+        # large (a walker's speed changes little in a GNSS interval), and replaces one more
+        # than 2x below it (too small: the fit would take its windows as exact)
         dv = np.diff(gnss.v_ea_n[:, :2], axis=0)
         dt = np.diff(gnss.time)
         ok = np.all(np.isfinite(dv), axis=1) & (dt <= 1.5 * np.median(dt))
         if np.count_nonzero(ok) >= 20:
-            s = float(min(s, 1.4826 * np.median(np.abs(dv[ok])) / np.sqrt(2.0)))
+            scatter = 1.4826 * float(np.median(np.abs(dv[ok]))) / np.sqrt(2.0)
+            s = float(scatter if s < 0.5 * scatter else min(s, scatter))
         return gnss.v_ea_n, s, "GNSS velocities"
     L0, lam0, h0 = float(gnss.L_a[0]), float(gnss.lambda_a[0]), float(gnss.h_a[0])
     ned = earth.llh_to_ned_offset(gnss.L_a, gnss.lambda_a, gnss.h_a, L0, lam0, h0)
