@@ -37,7 +37,9 @@ innovation consistency (:func:`check_consistency`, type ``nis_consistency``)
     position's: the only absolute position of the run, given almost no weight, leaves the
     position to the dead reckoning between fixes (a 10x too large sigma doubles the
     horizontal RMS of the simulated car and walk of tests/integration/test_noise_matrix.py),
-    so that type fails from ``gnss_position_too_large``.
+    so that type fails from ``gnss_position_too_large`` (7x: the diagnostics see a sigma
+    10x too large as about 9x, and one 5x too large, a receiver's conservative sigma, as
+    under 5x).
 sensor errors beyond the spec (:func:`check_sensor_errors`, types ``bias_beyond_spec``,
 ``scale_factor_beyond_spec``)
     An estimated accelerometer or gyro bias beyond ``bias_sigmas`` times the spec's 1-sigma
@@ -133,7 +135,7 @@ class GuardThresholds:
     min_windows: int = 3
     sigma_too_small: float = 3.0
     sigma_too_large: float = 30.0
-    gnss_position_too_large: float = 5.0
+    gnss_position_too_large: float = 7.0
     bias_sigmas: float = 15.0
     bias_share: float = 0.1
     scale_sigmas: float = 15.0
@@ -573,7 +575,8 @@ _NOUNS = {
     "duplicate_time": ("record repeating the previous time stamp",
                        "records repeating the previous time stamp"),
     "time_backwards": ("record with time going backwards", "records with time going backwards"),
-    "repeated_sample": ("repeated record", "repeated records"),
+    "repeated_sample": ("stale record (the previous values repeated)",
+                        "stale records (the previous values repeated)"),
     "malformed_line": ("unreadable line", "unreadable lines"),
     "incomplete_line": ("incomplete line", "incomplete lines"),
     "stuck": ("sample of a stuck channel", "samples of a stuck channel"),
