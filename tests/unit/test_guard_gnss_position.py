@@ -39,7 +39,7 @@ def test_gnss_position_sigma_10x_too_large_fails(rng):
 
 def test_other_types_and_small_factors_are_left_alone(rng):
     assert check_consistency(_diagnostics(rng, "odometry", 0.1)) == []
-    assert check_consistency(_diagnostics(rng, "gnss_pos", 1 / 3.0)) == []
+    assert check_consistency(_diagnostics(rng, "gnss_pos", 1 / 4.0)) == []
     # the general threshold stays the upper bound
     assert check_consistency(_diagnostics(rng, "gnss_pos", 0.1),
                              thresholds=GuardThresholds(gnss_position_too_large=50.0)) == []
