@@ -3,8 +3,9 @@
 Every command that takes a log (``run``, ``ahrs``, ``pdr``, ``magcal``, ``allan``, ``check``,
 ``align``) goes through here, so that a log reads the same everywhere:
 
-- its positional argument may be the log itself, an MCAP file or a ROS bag (ROS 1 ``.bag``,
-  ROS 2 bag folder, ``.db3``) as for ``insproc run log.bag`` (:func:`log_argument`);
+- its positional argument may be the log itself: a CSV log (``insproc allan static.csv``), an
+  MCAP file or a ROS bag (ROS 1 ``.bag``, ROS 2 bag folder, ``.db3``) as for
+  ``insproc run log.bag`` (:func:`log_argument`, :func:`is_log`);
 - message logs are decoded once for all their inputs (:func:`insproc.io.mcap_input.mcap_readers`),
   the messages they drop said as ``dropped_message`` events;
 - a CSV log that the strict reader refuses for bad records (NaN, a repeated or decreasing
@@ -23,7 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["log_argument", "CommandLogs", "read_logs", "checked_logs", "OWN_FIELD_TEST"]
+__all__ = ["is_log", "log_argument", "CommandLogs", "read_logs", "checked_logs", "OWN_FIELD_TEST"]
 
 #: the input checks' events that a command with its own magnetic field test ignores (align's
 #: anomaly test, the AHRS's field gate, a calibration of the uncalibrated field): the run
@@ -31,17 +32,64 @@ __all__ = ["log_argument", "CommandLogs", "read_logs", "checked_logs", "OWN_FIEL
 OWN_FIELD_TEST = ("mag_field",)
 
 
+#: suffixes of a CSV log (plain or gzip) and of a YAML config
+LOG_SUFFIXES = (".csv", ".csv.gz", ".txt", ".txt.gz", ".tsv", ".tsv.gz", ".dat", ".gz")
+CONFIG_SUFFIXES = (".yaml", ".yml")
+
+
+def is_log(path: str) -> bool:
+    """True when a command's positional argument is a log rather than a YAML config.
+
+    A message log (MCAP, ROS bag) is one; so is a file named as a CSV log (``.csv``,
+    ``.csv.gz``, ``.txt``, ``.tsv``, ``.dat``, any ``.gz``).  A ``.yaml`` or ``.yml`` file,
+    ``-`` and a path that does not exist are not (the config reader says what is wrong with
+    them).  Any other file is a log when it is gzip-compressed or when its first line that is
+    neither blank nor a ``#`` comment has no ``key:`` of a YAML mapping (a CSV header or a
+    row of numbers).
+    """
+    import os
+
+    from insproc.io.mcap_input import is_mcap
+
+    name = str(path)
+    if name == "-" or not os.path.exists(name):
+        return False
+    if is_mcap(name):
+        return True
+    if os.path.isdir(name):
+        return False
+    lower = name.lower()
+    if lower.endswith(CONFIG_SUFFIXES):
+        return False
+    if lower.endswith(LOG_SUFFIXES):
+        return True
+    try:
+        with open(name, "rb") as f:
+            head = f.read(65536)
+    except OSError:
+        return False
+    if head[:2] == b"\x1f\x8b":
+        return True
+    import re
+
+    for raw in head.splitlines()[:-1] or head.splitlines():
+        line = raw.decode("utf-8", "replace").strip()
+        if not line or line.startswith(("#", "---", "%")):
+            continue
+        return re.match(r"^[\w.\-\"' ]+:(\s|$)", line) is None
+    return False
+
+
 def log_argument(config: str | None, overrides: dict, origin: dict[str, str],
                  key: str = "imu.file") -> str | None:
     """The config path of a command whose positional argument may be the log itself.
 
-    When ``config`` is a message log (MCAP, ROS bag), it becomes the input ``key``
-    (``imu.file``; ``mag.file`` for ``magcal``) unless the command line gives that input too,
-    and there is no config file: returns None.  Otherwise returns ``config`` unchanged.
+    When ``config`` is a log (:func:`is_log`: a CSV log, an MCAP file, a ROS bag), it
+    becomes the input ``key`` (``imu.file``; ``mag.file`` for ``magcal``) unless the command
+    line gives that input too, and there is no config file: returns None.  Otherwise
+    returns ``config`` unchanged.
     """
-    from insproc.io.mcap_input import is_mcap
-
-    if config is None or not is_mcap(config):
+    if config is None or not is_log(config):
         return config
     overrides.setdefault(key, config)
     origin.setdefault(key, "CONFIG")

@@ -1229,6 +1229,18 @@ def exclusion_mask(events: Sequence[IntegrityEvent], sensor: str, time: np.ndarr
                    values: np.ndarray | None = None) -> np.ndarray:
     """Samples of a log that an event whose action is ``excluded`` removes.
 
+    An event removes the records it names, not every record of its time span:
+
+    - ``duplicate_time`` and ``time_backwards`` (channel ``time``): the records of the span
+      whose time is not after every earlier record's;
+    - ``nan`` of the time: the records without a finite time;
+    - ``nan`` of values, given ``values``: the records of the span with a non-finite value;
+    - ``repeated_sample``: the records of the span equal to the previous one in every
+      channel (given ``values``; without them nothing);
+    - a reader's ``repaired`` event and the lines it could not read (channel ``line``):
+      nothing, those records are not in the log the reader returns;
+    - any other (an outlier, a field or range test): every record of [t_start, t_end].
+
     Parameters
     ----------
     events : sequence of IntegrityEvent
@@ -1237,26 +1249,36 @@ def exclusion_mask(events: Sequence[IntegrityEvent], sensor: str, time: np.ndarr
     time : (n,) array_like
         Its sample times [s].
     values : (n, m) array_like, optional
-        Its samples (all channels), for ``repeated_sample`` events: those exclude the records
-        equal to the previous one in every channel within their span.  Without ``values``
-        such events exclude nothing.
+        Its samples (all channels), for ``repeated_sample`` and ``nan`` events.
 
     Returns
     -------
     (n,) bool ndarray
-        True where the sample lies in [t_start, t_end] of such an event (time-order events
-        span the affected interval, so this is conservative for them), or is a repeated record.
+        True where an event removes the sample.
     """
     t = np.asarray(time, dtype=np.float64)
     out = np.zeros(t.shape, dtype=bool)
+    x = None if values is None else np.asarray(values, dtype=np.float64).reshape(t.size, -1)
+    with np.errstate(invalid="ignore"):
+        late = t > np.maximum.accumulate(np.r_[-np.inf, np.where(np.isfinite(t), t, -np.inf)[:-1]])
     for e in events:
-        if e.sensor != sensor or e.action != "excluded" or e.t_start is None or e.t_end is None:
+        if e.sensor != sensor or e.action != "excluded" or e.type == "repaired" or \
+                e.channel == "line":
+            continue
+        if e.type == "nan" and e.channel == "time":
+            out |= ~np.isfinite(t)
+            continue
+        if e.t_start is None or e.t_end is None:
             continue
         span = (t >= e.t_start) & (t <= e.t_end)
         if e.type == "repeated_sample":
-            if values is not None and t.size >= 2:
-                x = np.asarray(values, dtype=np.float64).reshape(t.size, -1)
+            if x is not None and t.size >= 2:
                 out[1:] |= _same(x).all(axis=1) & span[1:]
             continue
-        out |= span
+        if e.type in ("duplicate_time", "time_backwards") and e.channel == "time":
+            out |= span & ~late
+        elif e.type == "nan" and x is not None:
+            out |= span & ~np.isfinite(x).all(axis=1)
+        else:
+            out |= span
     return out

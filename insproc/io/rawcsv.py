@@ -516,19 +516,47 @@ def _in_order(t: np.ndarray, finite: np.ndarray) -> np.ndarray:
     return finite & (tt > before)
 
 
-def _time_events(t: np.ndarray, sensor: str, kept: np.ndarray, source: str) -> list[IntegrityEvent]:
-    from insproc.integrity.inputs import check_time
+def _episode_span(t: np.ndarray, s: int, e: int) -> tuple[float | None, float | None]:
+    """Times of the first and last record of records ``s..e`` (their finite times; for
+    records without a finite time, the records around them)."""
+    seg = t[s:e + 1]
+    finite = seg[np.isfinite(seg)]
+    if finite.size:
+        return float(finite.min()), float(finite.max())
+    return _time_at(t, s - 1), _time_at(t, e + 1)
+
+
+def _time_events(t: np.ndarray, sensor: str, kept: np.ndarray, source: str,
+                 bad_values: np.ndarray | None = None) -> list[IntegrityEvent]:
+    """The events of the records a repair leaves out: the time checks' (NaN, repeated and
+    decreasing times), one ``nan`` event per run of consecutive records with non-finite
+    values (``bad_values``), and one ``repaired`` event per run of consecutive records left
+    out (an episode), each spanning its own records only.  The data returned by the repair
+    lacks these records already (:func:`insproc.integrity.inputs.exclusion_mask` leaves out
+    nothing more for them)."""
+    from insproc.integrity.inputs import _runs, check_time
 
     events = [e for e in check_time(t, sensor=sensor)
               if e.type in ("nan", "duplicate_time", "time_backwards")]
-    dropped = int(np.count_nonzero(~kept))
-    if dropped:
+    if bad_values is not None:
+        for s, e in zip(*_runs(bad_values)):
+            t0, t1 = _episode_span(t, s, e)
+            count = int(e - s + 1)
+            events.append(IntegrityEvent(
+                sensor=sensor, channel="*", t_start=t0, t_end=t1, type="nan", severity="error",
+                action="excluded", samples=count,
+                detail=f"{count} record{'s' if count != 1 else ''} with NaN or infinite values"))
+    for s, e in zip(*_runs(~kept)):
+        t0, t1 = _episode_span(t, s, e)
+        count = int(e - s + 1)
+        when = "" if t0 is None else f" at t={t0:.3f} s" if t0 == t1 else \
+            f" from t={t0:.3f} to {t1:.3f} s"
         events.append(IntegrityEvent(
-            sensor=sensor, channel="*", t_start=float(np.nanmin(t[~kept])) if np.isfinite(t[~kept]).any() else None,
-            t_end=float(np.nanmax(t[~kept])) if np.isfinite(t[~kept]).any() else None,
-            type="repaired", severity="warning", action="excluded", samples=dropped,
-            detail=f"{source}: {dropped} records left out for the run (non-finite values, repeated "
-                   "or decreasing times); the strapdown bridges the intervals they leave"))
+            sensor=sensor, channel="*", t_start=t0, t_end=t1, type="repaired",
+            severity="warning", action="excluded", samples=count,
+            detail=f"{source}: {count} record{'s' if count != 1 else ''}{when} left out for the "
+                   "run (non-finite values, repeated or decreasing times); the strapdown "
+                   "bridges the interval they leave"))
     return events
 
 
@@ -542,14 +570,8 @@ def repaired_imu(path: str | os.PathLike[str], column_map: Any = None):
     keep = _in_order(raw.time, finite)
     if np.count_nonzero(keep) < 2:
         raise DataError("fewer than two usable IMU records", source=raw.source)
-    events = list(raw.events) + _time_events(raw.time, "imu", keep, raw.source)
-    bad_values = np.isfinite(raw.time) & ~finite
-    if bad_values.any():
-        events.append(IntegrityEvent(
-            sensor="imu", channel="*", t_start=float(raw.time[bad_values].min()),
-            t_end=float(raw.time[bad_values].max()), type="nan", severity="error",
-            action="excluded", samples=int(bad_values.sum()),
-            detail=f"{int(bad_values.sum())} records with NaN or infinite values"))
+    events = list(raw.events) + _time_events(raw.time, "imu", keep, raw.source,
+                                             np.isfinite(raw.time) & ~finite)
     C = np.asarray(raw.C_s_b, dtype=float)
     imu = ImuData(time=raw.time[keep], gyro=raw.gyro[keep] @ C.T, accel=raw.accel[keep] @ C.T,
                   kind=raw.kind, source=raw.source)
@@ -565,14 +587,8 @@ def repaired_mag(path: str | os.PathLike[str], column_map: Any = None):
     keep = _in_order(raw.time, finite)
     if not keep.any():
         raise DataError("no usable magnetometer record", source=raw.source)
-    events = list(raw.events) + _time_events(raw.time, "mag", keep, raw.source)
-    bad_values = np.isfinite(raw.time) & ~finite
-    if bad_values.any():
-        events.append(IntegrityEvent(
-            sensor="mag", channel="*", t_start=float(raw.time[bad_values].min()),
-            t_end=float(raw.time[bad_values].max()), type="nan", severity="error",
-            action="excluded", samples=int(bad_values.sum()),
-            detail=f"{int(bad_values.sum())} records with NaN or infinite values"))
+    events = list(raw.events) + _time_events(raw.time, "mag", keep, raw.source,
+                                             np.isfinite(raw.time) & ~finite)
     C = np.asarray(raw.C_s_b, dtype=float)
     return MagData(time=raw.time[keep], m_b=raw.m_b[keep] @ C.T, source=raw.source), events
 
@@ -586,7 +602,8 @@ def repaired_gnss(path: str | os.PathLike[str], column_map: Any = None):
     keep = _in_order(raw.time, finite)
     if not keep.any():
         raise DataError("no usable GNSS record", source=raw.source)
-    events = list(raw.events) + _time_events(raw.time, "gnss", keep, raw.source)
+    events = list(raw.events) + _time_events(raw.time, "gnss", keep, raw.source,
+                                             np.isfinite(raw.time) & ~finite)
     opt = {k: (None if getattr(raw, k) is None else getattr(raw, k)[keep])
            for k in ("sigma_r_n", "v_ea_n", "sigma_v_n", "num_sats", "fix")}
     gnss = GnssData(time=raw.time[keep], L_a=raw.L_a[keep], lambda_a=raw.lambda_a[keep],

@@ -71,10 +71,11 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     """
     from insproc.cli.common import (finish_with_findings, json_text, load_run_config,
                                     readdress_key, require_imu, run_record, sha256_of)
+    from insproc.cli.logs import log_argument
     from insproc.errors import ConfigError
     from insproc.io.csv import (read_gnss, read_imu, read_mag, write_table,
                                 write_trajectory)
-    from insproc.io.mcap_input import is_mcap, mcap_readers, message_drop_events
+    from insproc.io.mcap_input import mcap_readers, message_drop_events
     from insproc.io.outputs import OutputDir
     from insproc.io.report_files import REPORT_OUTPUTS, write_report
     from insproc.io.store import DiskStore
@@ -82,10 +83,7 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     from insproc.pipeline.run import RunInputs, guard_store_record, run
 
     overrides, origin = collect_overrides(params)
-    if config is not None and is_mcap(config):     # `insproc run log.mcap`: the log is the input
-        overrides.setdefault("imu.file", config)
-        origin.setdefault("imu.file", "CONFIG")
-        config = None
+    config = log_argument(config, overrides, origin)    # `insproc run log.mcap`: the log
     if mechanization is not None:
         overrides["nav.mechanization"] = mechanization
         origin["nav.mechanization"] = "--mechanization"
