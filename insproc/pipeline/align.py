@@ -52,7 +52,7 @@ No heading
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -120,6 +120,8 @@ class AlignLimits:
     level_window: float = 2.0
     course_forward: bool = True
     reported_sigma: float = float(np.radians(10.0))
+    #: window of the GNSS velocities when they are the positions' slope (0: the receiver's) [s]
+    velocity_span: float = 0.0
 
     @classmethod
     def from_config(cls, config: RunConfig) -> "AlignLimits":
@@ -349,7 +351,7 @@ def _trim_static(imu: ImuData, f_b: np.ndarray, k: int,
     m/s^2 to g) while it tips the specific force by 9 deg: levelled over, it would tilt the
     alignment.  Two tests cut the window: the direction of the specific force, in blocks of
     STATIC_BLOCK_S, must stay within STATIC_TILT_LIMIT of the first blocks' mean; and the
-    GNSS speed must stay below STATIC_GNSS_SPEED and 5 times its sigma (the window ends
+    horizontal GNSS speed must stay below STATIC_GNSS_SPEED and 5 times its sigma (the window ends
     STATIC_BLOCK_S before the first faster epoch).
     """
     notes: list[str] = []
@@ -358,9 +360,9 @@ def _trim_static(imu: ImuData, f_b: np.ndarray, k: int,
     t = imu.time
     k0 = k
     if gnss is not None and gnss.v_ea_n is not None and len(gnss):
-        speed = np.linalg.norm(np.nan_to_num(gnss.v_ea_n, nan=0.0), axis=1)
+        speed = np.linalg.norm(np.nan_to_num(gnss.v_ea_n[:, :2], nan=0.0), axis=1)
         sv = np.full(len(gnss), 0.1) if gnss.sigma_v_n is None else \
-            np.nan_to_num(np.linalg.norm(gnss.sigma_v_n, axis=1), nan=0.1)
+            np.nan_to_num(np.linalg.norm(gnss.sigma_v_n[:, :2], axis=1), nan=0.1)
         limit = np.maximum(STATIC_GNSS_SPEED, 5.0 * sv)      # not a noise peak
         moving = np.flatnonzero((speed > limit) & (gnss.time >= t[0]) & (gnss.time < t[k - 1]))
         if moving.size:
@@ -395,6 +397,7 @@ class _Track:
     speed: np.ndarray        # horizontal speeds [m/s]
     course: np.ndarray       # course of the body's x axis [rad] (reversed where it drove backwards)
     notes: list
+    velocity_span: float = 0.0   # window of velocities from the positions' slope [s] (0: receiver's)
 
 
 def _heading_change(imu: ImuData, f_b: np.ndarray, w_b: np.ndarray, search: float,
@@ -495,10 +498,11 @@ def _track_epochs(gnss: GnssData | None, imu: ImuData, lim: AlignLimits | None =
             keep, sign, line = found
             if keep.size == 0:
                 return None
-            idx, course = idx[keep], np.where(sign < 0, course + np.pi, course)[keep]
+            idx, course = idx[keep], np.where(sign < 0, course[keep] + np.pi, course[keep])
             course = np.angle(np.exp(1j * course))
             notes.append(line)
-    return _Track(idx=idx, speed=speed[idx], course=course, notes=notes)
+    return _Track(idx=idx, speed=speed[idx], course=course, notes=notes,
+                  velocity_span=lim.velocity_span)
 
 
 def _velocity_sigma(gnss: GnssData, idx: np.ndarray) -> np.ndarray:
@@ -511,11 +515,16 @@ def _velocity_sigma(gnss: GnssData, idx: np.ndarray) -> np.ndarray:
 
 def _course_sigma(gnss: GnssData, track: _Track, residuals: np.ndarray) -> tuple[float, float]:
     """1-sigma of the mean course over the stretch [rad]: (velocity noise across the speed,
-    averaged over the epochs; the spread of the residuals over the independent periods)."""
+    averaged over the epochs; the spread of the residuals over the independent periods).
+
+    Velocities from the positions' slope over ``track.velocity_span`` share positions within
+    it: the stretch then holds ``span / velocity_span + 1`` independent ones."""
     n = track.idx.size
-    s_track = float(np.sqrt(np.mean((_velocity_sigma(gnss, track.idx) / track.speed) ** 2) / n))
     span = float(gnss.time[track.idx[-1]] - gnss.time[track.idx[0]])
-    n_eff = max(1.0, min(float(n), span / TRACK_CORRELATION_S + 1.0))
+    n_ind = float(n) if track.velocity_span <= 0.0 else \
+        max(1.0, min(float(n), span / track.velocity_span + 1.0))
+    s_track = float(np.sqrt(np.mean((_velocity_sigma(gnss, track.idx) / track.speed) ** 2) / n_ind))
+    n_eff = max(1.0, min(float(n), span / max(TRACK_CORRELATION_S, track.velocity_span) + 1.0))
     s_spread = float(np.std(residuals) / np.sqrt(n_eff)) if n > 1 else 0.0
     return s_track, s_spread
 
@@ -810,6 +819,30 @@ def alignment_findings(record: dict) -> list:
                            "yaw is null)")]
 
 
+def _track_velocities(gnss: GnssData | None,
+                      lim: AlignLimits) -> tuple[GnssData | None, AlignLimits, str]:
+    """The GNSS log with velocities for the course and the in-motion levelling.
+
+    A log with positions only (a NavSatFix without a twist, CSV position columns) gets the
+    positions' least-squares slope (:func:`insproc.nav.gnss_track.velocity_from_positions`)
+    over the shortest span whose sigma is a third of ``alignment.track_min_speed`` or less
+    (at most half ``alignment.track_window``), each with its sigma from the position sigma;
+    the record's first note says so.  Returns (GNSS log, limits with the span, the note or
+    "" when the log is used as it is)."""
+    from insproc.nav.gnss_track import span_for_speed, velocity_from_positions
+
+    if gnss is None or len(gnss) < 5:
+        return gnss, lim, ""
+    if gnss.v_ea_n is not None and np.any(np.all(np.isfinite(gnss.v_ea_n[:, :2]), axis=1)):
+        return gnss, lim, ""
+    span = span_for_speed(gnss, lim.track_min_speed, longest=max(1.0, 0.5 * lim.track_window))
+    pv = velocity_from_positions(gnss, span)
+    if not np.any(np.isfinite(pv.gnss.v_ea_n[:, 0])):
+        return gnss, lim, ""
+    return pv.gnss, replace(lim, velocity_span=pv.span), \
+        pv.line + " for the course and the in-motion levelling"
+
+
 def _no_track_reason(gnss: GnssData | None, imu: ImuData, lim: AlignLimits | None = None,
                      odometry=None) -> str:
     lim = lim or AlignLimits()
@@ -882,7 +915,7 @@ def _quasi_static_start(config: RunConfig, imu: ImuData, f_b: np.ndarray, still:
 
 def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: float,
           mag: MagData | None = None, *, require_heading: bool = True, odometry=None,
-          _static: tuple[int, list] | None = None) -> dict:
+          _static: tuple[int, list] | None = None, _span: float = 0.0) -> dict:
     """Align from the log; returns the alignment record (degrees at this edge, for JSON).
 
     The thresholds are the ``alignment.*`` keys (:class:`AlignLimits`; the platform presets
@@ -925,7 +958,15 @@ def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: flo
     ConfigError
         The WMM declination is asked for (``mag.declination_source``) without ``time.date``.
     """
-    lim = AlignLimits.from_config(config)
+    lim = replace(AlignLimits.from_config(config), velocity_span=_span)
+    if _static is None:
+        gnss, lim, derived = _track_velocities(gnss, lim)
+        if derived:
+            rec = align(config, imu, gnss, spec, L_b, mag, require_heading=require_heading,
+                        odometry=odometry, _static=None, _span=lim.velocity_span)
+            rec["notes"].insert(0, derived)
+            rec["gnss_velocity_from_positions"] = {"span_s": lim.velocity_span}
+            return rec
     f_b, w_b = imu.as_rates()
     rest = rest_thresholds(spec, imu.sample_interval)
     if _static is not None:             # a quasi-static window found later, now at the start
@@ -942,7 +983,8 @@ def align(config: RunConfig, imu: ImuData, gnss: GnssData | None, spec, L_b: flo
         if found is not None:
             a, k_a, notes_a = found
             rec = align(config, imu.take(slice(a, None)), gnss, spec, L_b, mag,
-                        require_heading=require_heading, odometry=odometry, _static=(k_a, notes_a))
+                        require_heading=require_heading, odometry=odometry, _static=(k_a, notes_a),
+                        _span=lim.velocity_span)
             rec["notes"].insert(0, f"{why}: levelled over the quasi-static window from "
                                 f"t = {imu.time[a]:.3f} s (within alignment.search, "
                                 f"{lim.search:g} s); the run starts there")

@@ -49,6 +49,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from insproc import earth
+from insproc.nav.gnss_track import slope as _slope
+from insproc.nav.gnss_track import track_velocity as _track_velocity
 from insproc.timeseries import moving_mean
 
 __all__ = [
@@ -134,32 +136,6 @@ def moving_speed_threshold(speed: np.ndarray, speed_noise: float = 0.0) -> float
     if s.size == 0:
         return 2.0
     return float(max(3.0 * speed_noise, np.clip(0.25 * np.percentile(s, 90), 0.2, 2.0)))
-
-
-def _slope(x: np.ndarray, t: np.ndarray, m: int, dt: float) -> np.ndarray:
-    """Least-squares slope over 2m + 1 samples at interval dt (NaN within m of the ends and
-    where the window spans a gap in ``t``)."""
-    k = np.arange(-m, m + 1, dtype=float)
-    kernel = k[::-1] / (np.sum(k * k) * dt)
-    out = np.full(x.shape, np.nan)
-    if x.size > 2 * m:
-        out[m:-m] = np.convolve(x, kernel, mode="valid")
-        gap = (t[2 * m:] - t[:-2 * m]) > (2 * m + 0.5) * dt
-        out[m:-m][gap] = np.nan
-    return out
-
-
-def _track_velocity(t_g: np.ndarray, L_a, lambda_a, span: float):
-    """North and east velocity of a GNSS track from its positions (least-squares slope over
-    ``span``, no lag), the slope's half-width in epochs and the epoch interval."""
-    dt_g = float(np.median(np.diff(t_g)))
-    m = max(1, round(0.5 * span / dt_g))
-    L = np.unwrap(np.asarray(L_a, float))
-    lam = np.unwrap(np.asarray(lambda_a, float))
-    R_N, R_E = earth.radii_of_curvature(float(np.median(L)))
-    v_n = _slope((L - L[0]) * R_N, t_g, m, dt_g)
-    v_e = _slope((lam - lam[0]) * R_E * np.cos(float(np.median(L))), t_g, m, dt_g)
-    return v_n, v_e, m, dt_g
 
 
 def _corr_rows(A: np.ndarray, b: np.ndarray) -> np.ndarray:
