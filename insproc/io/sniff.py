@@ -640,6 +640,13 @@ def config_snippet(imu_path: str, fmt: dict, inspection, *, gnss_path: str | Non
             text += note("kind")
         elif key == "units":
             text += note("time_unit", "accel_units", "gyro_units")
+            gu = f.get("gyro_units")
+            if gu is not None and not gu.decided:
+                group = "dtheta" if fmt.get("kind") == "increment" else "gyro"
+                guess = value.get(group) if isinstance(value, dict) else None
+                text += (f"; gyro unit {guess} is a best guess, not decided: set it"
+                         if guess else f"\n    #   units.{group}: UNDECIDED (rad/s, deg/s or "
+                         "deg/h; the reader's default is rad/s): set it")
         elif key == "axes":
             if inspection.euler_deg is not None and isinstance(value, str):
                 text += (f"   # measured mounting: {{euler_deg: "

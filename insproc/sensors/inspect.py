@@ -144,6 +144,10 @@ PEAK_RATE_RAD_S = (0.5, 6.0)
 GYRO_NOISE_RANGE = (3e-7, 0.1)
 #: An estimated IMU-GNSS offset this close to the one the time bases imply is taken as it [s].
 SNAP_TOLERANCE_S = 0.05
+#: An IMU-GNSS offset whose error may exceed this [s] is not a decided one (one metre at
+#: 4 m/s; the confidence of an estimate is that of its correlation peak times the chance that
+#: its error is below it).
+OFFSET_TOLERANCE_S = 0.25
 #: Score of "none of the hypotheses" (about three standard deviations from every one).
 _OTHER = -4.5
 
@@ -1730,8 +1734,11 @@ def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
         yaw = (w_rate - (w_static if w_static is not None else 0.0)) @ d_guess
         gnss_ratio = _course_ratio(t_s, yaw, gnss, offset_info.offset,
                                    offset_info.min_speed or 3.0)
-    tilt = _tilt_ratio(w_rate - (w_static if w_static is not None else 0.0), f_si, size, dt,
-                       moving)
+    # a walker's step accelerations (a quarter of g at 2 Hz) turn the specific force far
+    # faster than the trunk tilts: the gravity direction is no test of a walker's gyro scale
+    tilt = (None, None) if walker else \
+        _tilt_ratio(w_rate - (w_static if w_static is not None else 0.0), f_si, size, dt,
+                    moving)
     findings["gyro_units"] = decide_gyro_units(
         static_mean=w_static, static_sd=w_sd_axis, static_count=int(static.sum()) * size,
         peak_motion=peak, turn_speed_raw=ax["turn"]["speed_raw"], turn_rho=ax["turn"]["rho"],
@@ -1776,7 +1783,7 @@ def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
                                    offset0=oi.offset0)
             value: dict = {"offset": offset_info["offset"], "scale": 1.0}
             gu, nominal = _gps_utc_finding(tb, gnss_time_base, float(t_s[0]),
-                                           offset_info["offset"], conf)
+                                           offset_info["offset"], conf, offset_info["sigma"])
             if "drift" in offset_info:
                 drift = offset_info["drift"]
                 value = {"offset": offset_info["offset0"], "scale": 1.0 + drift}
@@ -1791,8 +1798,18 @@ def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
                 tol = max(3.0 * offset_info["sigma"], SNAP_TOLERANCE_S)
                 if nominal is not None and abs(offset_info["offset"] - nominal) <= tol:
                     value = {"offset": nominal, "scale": 1.0}
-                    ev += (f"; within {tol:.3f} s of the {nominal:.3f} s that the time bases "
-                           "imply: that exact value is used")
+                    ev += (f"; not significant against the {nominal:.3f} s that the time bases "
+                           f"imply (within {tol:.3f} s, three sigma): that exact value is used")
+                    base_conf = [f.confidence for f in (tb, gnss_time_base) if f is not None]
+                    conf = max(conf, min(base_conf)) if base_conf else conf
+                else:
+                    # an estimate is proposed as decided only when it is also precise
+                    p_ok = _precision(offset_info["sigma"])
+                    if p_ok < 1.0:
+                        ev += (f"; confidence {conf:.2f} of the peak times {p_ok:.2f}, the "
+                               f"chance that {offset_info['sigma']:.3f} s of sigma keep the "
+                               f"error below {OFFSET_TOLERANCE_S:g} s")
+                    conf = conf * p_ok
             findings["gnss_time_offset"] = Finding(value, conf, ev)
             if conf >= DECIDED_CONFIDENCE:
                 offset = value["offset"]
@@ -1818,13 +1835,16 @@ def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
     dropped = 0
     synced = offset_info is not None and "gnss_time_offset" in findings and \
         findings["gnss_time_offset"].decided
-    # the GNSS speed at rest is its noise: about its lowest tenth over the log
-    v_thr = 0.5 if gnss is None else max(0.5, 3.0 * float(np.percentile(gnss.speed, 10)))
+    # the GNSS speed at rest is its noise: about its lowest tenth over the log, unless the
+    # log hardly stops (a walk): then a rest is well below the log's median speed
+    v_thr = 0.5 if gnss is None else \
+        max(0.5, min(3.0 * float(np.percentile(gnss.speed, 10)),
+                     0.6 * float(np.median(gnss.speed))))
     if synced and gnss is not None:
         kept = []
         for a, b in periods_out:
             inside = (gnss.time >= a) & (gnss.time <= b)
-            if inside.any() and float(np.median(gnss.speed[inside])) > v_thr:
+            if inside.any() and float(np.percentile(gnss.speed[inside], 25)) > v_thr:
                 dropped += 1
                 continue
             kept.append((a, b))
@@ -1835,7 +1855,7 @@ def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
                + (" ..." if len(periods_out) > 8 else "") + " s")
         if synced:
             txt += (f"; {dropped} quiet periods left out where the GNSS speed is above "
-                    f"{v_thr:.2g} m/s (constant velocity)" if dropped else
+                    f"{v_thr:.2g} m/s three quarters of the time (moving)" if dropped else
                     "; the GNSS speed agrees")
         else:
             txt += "; constant velocity in a straight line looks the same to an IMU"
@@ -1844,12 +1864,19 @@ def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
         findings["stationary"] = Finding([], 0.5, "no rest period of 2 s or more found")
 
     units = {"time": unit}
-    g_unit = findings["gyro_units"].value
+    gf = findings["gyro_units"]
+    # undecided: the most probable unit, never a default the evidence did not choose (the
+    # snippet marks it UNDECIDED, or leaves it to the user when nothing is probable)
+    g_unit = gf.value if gf.value is not None else next(iter(gf.alternatives), None)
+    if g_unit is not None and gf.value is None and kind == "increment":
+        g_unit = INCREMENT_GYRO_UNITS.get(g_unit, g_unit)
     if kind == "increment":
-        units["dtheta"] = g_unit or "rad"
+        if g_unit is not None:
+            units["dtheta"] = g_unit
         units["dvel"] = "m/s"
     else:
-        units["gyro"] = g_unit or "rad/s"
+        if g_unit is not None:
+            units["gyro"] = g_unit
         units["accel"] = a_unit
     axes_value = ax["axes"].value if ax["axes"].value is not None else "FRD"
     if convention is not None:
@@ -1921,12 +1948,17 @@ def _apply_convention(conv: dict, findings: dict, units: dict, kind: str, axes_v
 
 
 def _gps_utc_finding(imu_base: Finding, gnss_base: Finding | None, t0_imu: float,
-                     offset: float, conf: float) -> tuple[Finding, float | None]:
+                     offset: float, conf: float,
+                     sigma: float = 0.0) -> tuple[Finding, float | None]:
     """What the IMU-GNSS offset says about UTC and GPS time.
 
     Returns the finding and the nominal offset that the two time bases imply (an exact
     epoch difference plus 0 or the leap seconds; None when the bases have no known
-    relation), with ``t_gnss = t_imu + offset``.
+    relation, or when the estimate is significantly away from every such value), with
+    ``t_gnss = t_imu + offset``.  On one time scale (Unix and Unix, GPS and GPS) the
+    nominal difference is 0; between UTC and GPS time it is the leap seconds.  The
+    estimate ``offset`` (1-sigma ``sigma`` [s]) matches a nominal value within
+    ``max(0.5 s, 3 sigma)``; the nearest one in sigmas is taken.
     """
     ib = imu_base.value
     gb = gnss_base.value if gnss_base is not None else None
@@ -1936,33 +1968,49 @@ def _gps_utc_finding(imu_base: Finding, gnss_base: Finding | None, t0_imu: float
         imu_gps = t0_imu - GPS_EPOCH_UNIX_S if ib == "unix" else t0_imu   # no leap seconds
         if gb == "gps_week_seconds":
             ref = imu_gps + WEEK_S * round((t_g - imu_gps) / WEEK_S)
-            diff = t_g - ref
         elif gb == "unix":
             ref = imu_gps + GPS_EPOCH_UNIX_S
-            diff = t_g - ref
         else:
             ref = imu_gps
-            diff = t_g - ref
         # diff: seconds the GNSS clock is ahead of the IMU clock read on the same scale
+        diff = t_g - ref
         leap = gps_utc_offset(t0_imu if ib == "unix" else t0_imu + GPS_EPOCH_UNIX_S)
-        if abs(diff) < 0.5:
-            return Finding(0, conf, ev + f"; the two clocks agree on the same time scale "
-                           f"(residual {diff:.3f} s)"), ref - t0_imu
-        if abs(diff - leap) < 0.5:
+        # what the two bases imply first: one scale (0) or UTC against GPS time (the leap)
+        utc_gps = (ib == "unix") != (gb in ("gps_week_seconds", "gps"))
+        order = (leap, 0, -leap) if utc_gps else (0, leap, -leap)
+        tol = max(0.5, 3.0 * sigma)
+        near = [c for c in order if abs(diff - c) <= tol]
+        if not near:
+            return Finding(None, 0.0, ev + f"; {diff:.3f} s beyond the epoch difference "
+                           f"(+- {sigma:.3f} s): not a leap-second offset"), None
+        # the prior first when the data cannot tell the candidates apart
+        c = near[0] if len(near) > 1 and tol > 0.25 * leap else \
+            min(near, key=lambda c: abs(diff - c))
+        res = f"residual {diff - c:+.3f} s +- {sigma:.3f} s"
+        if c == 0:
+            return Finding(0, conf, ev + "; the two clocks are on the same time scale ("
+                           + res + ")"), ref - t0_imu
+        if c == leap:
             return Finding(leap, conf, ev + f"; {diff:.3f} s beyond the epoch difference: "
                            f"GPS - UTC = {leap} s leap seconds (the IMU stamps are UTC, the "
-                           "GNSS time is GPS)"), ref + leap - t0_imu
-        if abs(diff + leap) < 0.5:
-            return Finding(-leap, conf, ev + f"; {diff:.3f} s: the IMU stamps are GPS time, "
-                           f"the GNSS time UTC ({leap} s leap seconds)"), ref - leap - t0_imu
-        return Finding(None, 0.0, ev + f"; {diff:.3f} s beyond the epoch difference: not a "
-                       "leap-second offset"), None
+                           f"GNSS time is GPS; {res})"), ref + leap - t0_imu
+        return Finding(-leap, conf, ev + f"; {diff:.3f} s: the IMU stamps are GPS time, "
+                       f"the GNSS time UTC ({leap} s leap seconds; {res})"), ref - leap - t0_imu
     same = {"relative", "arbitrary", "gps_week_seconds"}
     if ib in same and gb in same:
         return Finding(None, 0.0, ev + "; both clocks count seconds without a known epoch: "
                        "no leap-second offset to infer"), 0.0
     return Finding(None, 0.0, ev + "; the GPS-UTC offset cannot be told from a clock without "
                    "an epoch"), None
+
+
+def _precision(sigma: float) -> float:
+    """Chance that a normal error of 1-sigma ``sigma`` [s] is below
+    :data:`OFFSET_TOLERANCE_S` (1 for a sigma of a fifth of it or less)."""
+    if not sigma > 0:
+        return 1.0
+    p = math.erf(OFFSET_TOLERANCE_S / (sigma * math.sqrt(2.0)))
+    return 1.0 if p > 0.9999 else float(p)
 
 
 def inspect_table(values, *, name_roles: dict | None = None, names: list[str] | None = None,
