@@ -590,7 +590,8 @@ def step_headings(steps: Steps, time, heading) -> Steps:
 
 
 def gnss_window_distances(steps: Steps, gnss_time, v_ea_n, *, window_s: float = 10.0,
-                          min_speed: float = 0.3, heading_offset: float = 0.0):
+                          min_speed: float = 0.3, heading_offset: float = 0.0,
+                          walking_direction: str = "course"):
     """Least-squares rows for the step-length fit from GNSS velocities.
 
     The record is cut into windows of ``window_s`` between GNSS epochs; inside each, the
@@ -601,6 +602,13 @@ def gnss_window_distances(steps: Steps, gnss_time, v_ea_n, *, window_s: float = 
     lengths weighted by the share of each step inside the window (steps taken as uniform in
     speed).  Windows with a bout boundary, a change of motion type, a GNSS gap or a speed
     below ``min_speed`` are left out.
+
+    ``walking_direction``: ``course`` (the GNSS course, as above) or ``heading`` (the steps'
+    heading plus ``heading_offset``).  Velocities whose noise is not small against the
+    walking speed (a positions-only log: the positions' slope) make the course follow their
+    noise, and the projection onto it then lengthens every window by about
+    ``sigma_perp^2 / (2 v^2)``; the heading source's direction is independent of the GNSS
+    noise, and a heading error ``e`` only shortens the window by ``1 - cos e``.
 
     Returns
     -------
@@ -621,8 +629,12 @@ def gnss_window_distances(steps: Steps, gnss_time, v_ea_n, *, window_s: float = 
     # neither a device turning on its limb nor the heading source's errors shorten the walk
     k_s = max(1, int(round(COURSE_SMOOTH_S / dtg)))
     ker = np.ones(k_s) / k_s
-    v_s = np.column_stack([np.convolve(v[:, i], ker, mode="same") for i in (0, 1)])
-    u_g = v_s / np.maximum(np.linalg.norm(v_s, axis=1, keepdims=True), 1e-9)
+    if walking_direction == "heading":
+        psi = np.interp(tg, steps.time, np.unwrap(steps.heading)) + heading_offset
+        u_g = np.column_stack([np.cos(psi), np.sin(psi)])
+    else:
+        v_s = np.column_stack([np.convolve(v[:, i], ker, mode="same") for i in (0, 1)])
+        u_g = v_s / np.maximum(np.linalg.norm(v_s, axis=1, keepdims=True), 1e-9)
     Xs = _design(steps)
     s0, s1 = steps.start, steps.time
     for i0 in range(0, tg.size - per, per):
@@ -656,7 +668,9 @@ def gnss_window_distances(steps: Steps, gnss_time, v_ea_n, *, window_s: float = 
 
 def fit_step_model(steps: Steps, gnss_time, v_ea_n, *, sigma_v: float = 0.1,
                    window_s: float = 10.0, prior: StepModel | None = None,
-                   min_windows: int = 3, heading_offset: float = 0.0) -> StepModel:
+                   min_windows: int = 3, heading_offset: float = 0.0,
+                   walking_direction: str = "course",
+                   end_sigma: float | None = None) -> StepModel:
     """Fit the step-length coefficients per motion type by least squares from GNSS velocities.
 
     Each window of :func:`gnss_window_distances` is one equation ``X_w c = D_w`` with variance
@@ -673,11 +687,19 @@ def fit_step_model(steps: Steps, gnss_time, v_ea_n, *, sigma_v: float = 0.1,
     gnss_time, v_ea_n : GNSS epochs [s] and NED velocities [m/s].
     sigma_v : float
         1-sigma of the GNSS horizontal velocity [m/s].
+    walking_direction : str
+        What the velocities are projected onto (:func:`gnss_window_distances`).
+    end_sigma : float, optional
+        For velocities that are the positions' slope: the 1-sigma of the smoothed position
+        at each window end [m] (:func:`insproc.nav.gnss_track.slope_end_sigma`); their sum
+        over a window is the difference of the two, variance ``2 end_sigma^2``, in place of
+        the white-noise ``sigma_v^2 T_w dt_g``.
     """
     prior = prior or StepModel()
     X, D, var, kinds, _ = gnss_window_distances(steps, gnss_time, v_ea_n, window_s=window_s,
-                                                heading_offset=heading_offset)
-    var = var * sigma_v * sigma_v
+                                                heading_offset=heading_offset,
+                                                walking_direction=walking_direction)
+    var = var * sigma_v * sigma_v if end_sigma is None else np.full(var.shape, 2.0 * end_sigma**2)
     coef = dict(prior.coefficients)
     sig = dict(prior.sigma)
     cov = dict(prior.covariance)
@@ -719,9 +741,18 @@ def fit_step_model(steps: Steps, gnss_time, v_ea_n, *, sigma_v: float = 0.1,
                      heading_offset=heading_offset, scale_sigma=scale)
 
 
-def gnss_heading_offset(steps: Steps, gnss_time, v_ea_n, *, min_speed: float = 0.5) -> float | None:
-    """Walking direction minus the heading source: circular mean of the GNSS course minus
-    the steps' heading at the GNSS epochs inside bouts, moving faster than ``min_speed``."""
+def gnss_heading_offset(steps: Steps, gnss_time, v_ea_n, *, min_speed: float = 0.5,
+                        correlation_s: float = 0.0, with_sigma: bool = False):
+    """Walking direction minus the heading source at the GNSS epochs inside bouts, moving
+    faster than ``min_speed``: the direction of the mean GNSS velocity rotated by minus the
+    steps' heading (each epoch weighed by its speed, so that velocity noise, whatever its
+    size against the speed, averages out instead of turning the mean).
+
+    With ``with_sigma`` returns (offset, 1-sigma): the scatter of the rotated velocities
+    across their mean over the mean speed, over the independent epochs (one per
+    ``correlation_s``, the velocities' own window when they are the positions' slope); it
+    holds the velocity noise, the heading source's errors and the walker's sway.  None (or
+    (None, None)) with fewer than ten such epochs."""
     tg = np.asarray(gnss_time, dtype=float)
     v = np.asarray(v_ea_n, dtype=float)
     speed = np.hypot(v[:, 0], v[:, 1])
@@ -731,10 +762,18 @@ def gnss_heading_offset(steps: Steps, gnss_time, v_ea_n, *, min_speed: float = 0
     same_bout = inside & (steps.bout[kk] == steps.bout[kk - 1]) if len(steps) > 1 else inside
     ok = same_bout & (speed > min_speed) & np.all(np.isfinite(v[:, :2]), axis=1)
     if ok.sum() < 10:
-        return None
+        return (None, None) if with_sigma else None
     psi = np.interp(tg[ok], steps.time, np.unwrap(steps.heading))
-    course = np.arctan2(v[ok, 1], v[ok, 0])
-    return float(circular_mean(np.angle(np.exp(1j * (course - psi)))))
+    z = (v[ok, 0] + 1j * v[ok, 1]) * np.exp(-1j * psi)
+    mean = complex(np.mean(z))
+    offset = float(np.angle(mean))
+    if not with_sigma:
+        return offset
+    across = np.imag(z * np.exp(-1j * offset))
+    dt = float(np.median(np.diff(tg))) if tg.size > 1 else 1.0
+    n_eff = max(1.0, z.size * dt / max(dt, correlation_s))
+    sigma = float(np.std(across) / (max(abs(mean), 1e-9) * np.sqrt(n_eff)))
+    return offset, sigma
 
 
 @numba.njit(cache=True)

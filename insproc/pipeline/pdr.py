@@ -29,6 +29,12 @@ __all__ = ["PdrResult", "run_pdr", "step_model_from_config", "MIN_CALIBRATION_S"
 MIN_CALIBRATION_S = 60.0
 #: heading of the gyros between magnetometer pulls: assumed residual bias [rad/s]
 RESIDUAL_GYRO_BIAS = np.radians(20.0) / 3600.0
+#: walking speed for the span of velocities from GNSS positions [m/s]
+WALKING_SPEED = 1.2
+#: a fitted heading offset with a larger 1-sigma is a finding [rad]
+OFFSET_SIGMA_LIMIT = np.radians(3.0)
+#: a fitted step-length model with a larger scale 1-sigma is a finding [-]
+SCALE_SIGMA_LIMIT = 0.03
 
 
 @dataclass
@@ -47,6 +53,7 @@ class PdrResult:
     time_span: tuple[float, float]
     info: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
+    findings: list = field(default_factory=list)
 
     def _latlon(self, north: np.ndarray, east: np.ndarray):
         L0, lam0, h0 = self.start
@@ -153,9 +160,27 @@ def _start_position(config: RunConfig, imu: ImuData, gnss: GnssData | None):
                       hint="set init.position: [lat_deg, lon_deg, height_m] or --init-pos")
 
 
-def _gnss_velocity(gnss: GnssData):
+@dataclass(frozen=True)
+class _CalibrationVelocity:
+    """GNSS velocities for the PDR calibration: v (n, 3) NED [m/s], sigma_v (per axis, m/s),
+    source (for the record), span (their window when they are the positions' slope, else 0)
+    [s], end_sigma (the smoothed position's 1-sigma at a window end, for the positions'
+    slope; else None) [m]."""
+
+    v: np.ndarray
+    sigma_v: float
+    source: str
+    span: float = 0.0
+    end_sigma: float | None = None
+
+
+def _gnss_velocity(gnss: GnssData, window_s: float) -> _CalibrationVelocity:
     """GNSS NED velocities and their horizontal sigma; from the positions when the log has
-    none (central differences)."""
+    none: their least-squares slope (:mod:`insproc.nav.gnss_track`) over the shortest span
+    whose sigma is a third of a walking speed (at most half ``pdr.calibration_window``),
+    with the sigma of the position sigma."""
+    from insproc.nav.gnss_track import slope_end_sigma, span_for_speed, velocity_from_positions
+
     if gnss.v_ea_n is not None and np.any(np.all(np.isfinite(gnss.v_ea_n[:, :2]), axis=1)):
         s = 0.2
         if gnss.sigma_v_n is not None and np.any(np.isfinite(gnss.sigma_v_n[:, 0])):
@@ -169,15 +194,26 @@ def _gnss_velocity(gnss: GnssData):
         if np.count_nonzero(ok) >= 20:
             scatter = 1.4826 * float(np.median(np.abs(dv[ok]))) / np.sqrt(2.0)
             s = float(scatter if s < 0.5 * scatter else min(s, scatter))
-        return gnss.v_ea_n, s, "GNSS velocities"
-    L0, lam0, h0 = float(gnss.L_a[0]), float(gnss.lambda_a[0]), float(gnss.h_a[0])
-    ned = earth.llh_to_ned_offset(gnss.L_a, gnss.lambda_a, gnss.h_a, L0, lam0, h0)
-    v = np.column_stack([np.gradient(ned[:, i], gnss.time) for i in range(3)])
-    s = 1.0
-    if gnss.sigma_r_n is not None and np.any(np.isfinite(gnss.sigma_r_n[:, 0])):
-        dt = float(np.median(np.diff(gnss.time)))
-        s = float(np.nanmedian(gnss.sigma_r_n[:, :2])) / dt
-    return v, s, "GNSS positions (differenced)"
+        return _CalibrationVelocity(gnss.v_ea_n, s, "GNSS velocities")
+    span = span_for_speed(gnss, WALKING_SPEED, longest=max(1.0, 0.5 * window_s))
+    pv = velocity_from_positions(gnss, span)
+    s = float(np.nanmedian(pv.gnss.sigma_v_n[:, :2]))
+    return _CalibrationVelocity(pv.gnss.v_ea_n, s, pv.line, span=pv.span,
+                                end_sigma=float(slope_end_sigma(pv.sigma_r, pv.m)))
+
+
+def _walking_direction(cv: _CalibrationVelocity, dt_g: float, speed: float,
+                       heading_sigma: float) -> tuple[str, float, float]:
+    """What the step-length fit projects the GNSS velocities onto: the one whose error
+    biases the window distances least (:func:`insproc.nav.pdr.gnss_window_distances`):
+    the GNSS course, lengthened by ``sigma_s^2 / (2 v^2)`` (sigma_s the velocity noise
+    after the course smoothing), or the steps' heading, shortened by ``sigma_psi^2 / 2``.
+    Returns (choice, the two relative biases)."""
+    k_s = max(1, int(round(pdr.COURSE_SMOOTH_S / dt_g)))
+    sigma_s = cv.sigma_v if cv.span > 0.0 else cv.sigma_v / np.sqrt(k_s)
+    b_course = float(sigma_s**2 / (2.0 * max(speed, 0.1) ** 2))
+    b_heading = float(heading_sigma**2 / 2.0)
+    return ("heading" if b_heading < b_course else "course"), b_course, b_heading
 
 
 def run_pdr(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
@@ -284,21 +320,44 @@ def run_pdr(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
         raise ConfigError("a calibration from GNSS needs a GNSS log and pdr.step_model: model",
                           source="pdr.calibrate", hint="give the GNSS log or set pdr.calibrate: auto")
     offset = 0.0
+    findings: list = []
     if fit_ok:
         g = gnss.between(float(imu.time[0]), float(imu.time[-1]))
-        v, s_v, v_from = _gnss_velocity(g) if len(g) > 3 else (None, None, None)
+        cv = _gnss_velocity(g, config["pdr.calibration_window"]) if len(g) > 5 else None
         walking_s = float(np.sum(1.0 / steps.frequency))
-        if v is not None and walking_s >= MIN_CALIBRATION_S:
-            off = pdr.gnss_heading_offset(steps, g.time, v)
-            offset = 0.0 if off is None else off
+        if cv is not None and walking_s >= MIN_CALIBRATION_S:
+            v, s_v = cv.v, cv.sigma_v
+            off, s_off = pdr.gnss_heading_offset(steps, g.time, v, correlation_s=cv.span,
+                                                 with_sigma=True)
+            # the offset against its prior: none with the initial heading's own sigma
+            s_prior = s_psi0 if heading is None else np.pi
+            if off is None:
+                offset, s_post = 0.0, float(s_prior)
+            else:
+                w = s_prior**2 / (s_prior**2 + s_off**2)
+                offset, s_post = float(w * off), float(np.sqrt(w) * s_off)
+            speed = np.hypot(v[:, 0], v[:, 1])
+            moving = speed[np.isfinite(speed) & (speed > 0.5)]
+            v_walk = float(np.median(moving)) if moving.size else WALKING_SPEED
+            s_head = float(np.hypot(np.median(np.interp(steps.time, imu.time, sig)), s_post))
+            direction, b_course, b_heading = _walking_direction(
+                cv, float(np.median(np.diff(g.time))), v_walk, s_head)
             fitted = pdr.fit_step_model(steps, g.time, v, sigma_v=s_v,
                                         window_s=config["pdr.calibration_window"], prior=model,
-                                        heading_offset=offset)
+                                        heading_offset=offset, walking_direction=direction,
+                                        end_sigma=cv.end_sigma)
             if any(fitted.fitted.values()):
                 model = fitted
-                calibration.update(fitted=True, source=v_from, velocity_sigma_m_s=s_v,
+                calibration.update(fitted=True, source=cv.source, velocity_sigma_m_s=s_v,
                                    windows=dict(fitted.fitted))
-            calibration["heading_offset_deg"] = float(np.degrees(offset))
+            calibration.update(
+                heading_offset_deg=float(np.degrees(offset)),
+                sigma_heading_offset_deg=float(np.degrees(s_post)),
+                measured_heading_offset_deg=None if off is None else float(np.degrees(off)),
+                sigma_measured_heading_offset_deg=None if off is None else float(np.degrees(s_off)),
+                walking_direction=direction,
+                distance_bias_percent={"course": 100.0 * b_course, "heading": 100.0 * b_heading})
+            findings.extend(_calibration_findings(calibration, model, steps))
         elif want == "gnss":
             raise ConfigError(f"too little GNSS for the calibration ({walking_s:.0f} s of "
                               f"walking, {MIN_CALIBRATION_S:.0f} s needed)", source="pdr.calibrate")
@@ -329,7 +388,37 @@ def run_pdr(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
              "final_sigma_m": float(np.hypot(track.sigma_n[-1], track.sigma_e[-1])),
              "stationary_fraction": float(np.mean(still)), "duration_s": imu.duration}
     return PdrResult(steps=steps, track=track, model=model, start=start,
-                     time_span=(float(imu.time[0]), float(imu.time[-1])), info=info, stats=stats)
+                     time_span=(float(imu.time[0]), float(imu.time[-1])), info=info, stats=stats,
+                     findings=findings)
+
+
+def _calibration_findings(calibration: dict, model: pdr.StepModel, steps: pdr.Steps) -> list:
+    """Findings (severity error, type ``pdr_calibration``) of a poorly determined fit: a
+    heading offset whose 1-sigma is above OFFSET_SIGMA_LIMIT, or a fitted step model whose
+    scale 1-sigma is above SCALE_SIGMA_LIMIT."""
+    from insproc.integrity.events import IntegrityEvent
+
+    out = []
+    t0, t1 = float(steps.time[0]), float(steps.time[-1])
+    s_off = np.radians(calibration["sigma_heading_offset_deg"])
+    if s_off > OFFSET_SIGMA_LIMIT:
+        out.append(IntegrityEvent(
+            sensor="pdr", channel="heading", t_start=t0, t_end=t1, type="pdr_calibration",
+            severity="error", action="flagged",
+            detail=f"heading offset {calibration['heading_offset_deg']:+.1f} deg poorly determined "
+                   f"from the GNSS ({calibration.get('source', 'GNSS')}): 1-sigma "
+                   f"{calibration['sigma_heading_offset_deg']:.1f} deg (above "
+                   f"{np.degrees(OFFSET_SIGMA_LIMIT):g} deg); give init.attitude or a "
+                   "magnetometer, or GNSS velocities"))
+    if calibration.get("fitted") and model.scale_sigma > SCALE_SIGMA_LIMIT:
+        out.append(IntegrityEvent(
+            sensor="pdr", channel="step_length", t_start=t0, t_end=t1, type="pdr_calibration",
+            severity="error", action="flagged",
+            detail=f"step lengths poorly determined from the GNSS ({calibration['source']}): "
+                   f"scale 1-sigma {100.0 * model.scale_sigma:.1f} % (above "
+                   f"{100.0 * SCALE_SIGMA_LIMIT:g} %); a longer walk with GNSS, or "
+                   "pdr.calibrate: none with pdr.coefficients"))
+    return out
 
 
 def step_speeds(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,

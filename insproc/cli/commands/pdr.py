@@ -70,7 +70,8 @@ def pdr_command(ctx: click.Context, config: str | None, output_dir: str, step_mo
         write_table(out.stage("track.csv"), result.track_table(cfg["pdr.track_rate"]))
         with open(out.stage("pdr.json"), "w", encoding="utf-8") as fh:
             fh.write(json_text({"config": cfg.raw, "info": result.info, "stats": result.stats,
-                                "findings": [f.to_dict() for f in checked.findings]}))
+                                "findings": [f.to_dict() for f in
+                                             list(checked.findings) + list(result.findings)]}))
     st = result.stats
     summary = {"output_dir": str(out.root), "steps": st["steps"], "distance_m": st["distance_m"],
                "motion": st["motion"], "calibrated": result.info["calibration"]["fitted"],
@@ -81,4 +82,4 @@ def pdr_command(ctx: click.Context, config: str | None, output_dir: str, step_mo
         click.echo(f"wrote {out.root}: {st['steps']} steps, {st['distance_m']:.1f} m "
                    f"({', '.join(f'{k} {v}' for k, v in st['motion'].items())}); step lengths "
                    + ("fitted from GNSS" if summary["calibrated"] else cfg["pdr.step_model"]))
-    finish_with_findings(ctx, checked.findings)
+    finish_with_findings(ctx, list(checked.findings) + list(result.findings))
