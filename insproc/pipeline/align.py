@@ -64,7 +64,7 @@ from insproc.nav.alignment import MagHeading, coarse_align, mag_heading_align
 from insproc.pipeline.config import RunConfig
 from insproc.timeseries import GnssData, ImuData, MagData
 
-__all__ = ["align", "stationary_samples", "declination_for", "no_heading_line", "heading_refusal",
+__all__ = ["align", "stationary_samples", "declination_for", "log_date", "no_heading_line", "heading_refusal",
            "alignment_findings", "rest_thresholds"]
 
 #: Longest time a track heading is carried back to a stationary start by the gyros [s].
@@ -205,8 +205,43 @@ def _wmm_position(config: RunConfig, imu: ImuData, gnss: GnssData | None) -> tup
     return None
 
 
+def log_date(config: RunConfig, t_imu_s=None) -> tuple[float | None, str]:
+    """The date of the log [decimal year] and where it comes from: ``time.date``, else the
+    IMU time stamps when their time base is a wall clock (Unix time, or continuous GPS
+    seconds since 1980-01-06; :func:`insproc.sensors.inspect.time_base` decides, and GPS
+    seconds of week or a clock from 0 give no date); (None, reason) without one.
+
+    Parameters
+    ----------
+    config : RunConfig
+    t_imu_s : array_like or float, optional
+        IMU times [s] as read (first and last are used).
+    """
+    date = config["time.date"]
+    if date is not None:
+        return float(date), "time.date"
+    if t_imu_s is None:
+        return None, "no time.date"
+    from insproc.sensors.inspect import GPS_EPOCH_UNIX_S, gps_utc_offset, time_base
+
+    t = np.atleast_1d(np.asarray(t_imu_s, dtype=float))
+    t = t[np.isfinite(t)]
+    if t.size == 0:
+        return None, "no time.date"
+    tb = time_base(float(t[0]), float(t[-1]), False, "s")
+    if tb.decided and tb.value == "unix":
+        return (geomagnetic.decimal_year_from_unix(float(t[0])),
+                "the IMU time stamps (Unix time)")
+    if tb.decided and tb.value == "gps":
+        unix = float(t[0]) + GPS_EPOCH_UNIX_S
+        return (geomagnetic.decimal_year_from_unix(unix - gps_utc_offset(unix)),
+                "the IMU time stamps (GPS time)")
+    return None, f"no time.date, and the IMU time stamps carry no date ({tb.value})"
+
+
 def declination_for(config: RunConfig, L_b: float, lambda_b: float | None,
-                    h_b: float | None) -> tuple[float, float, str, geomagnetic.GeomagneticField | None]:
+                    h_b: float | None, t_imu_s=None
+                    ) -> tuple[float, float, str, geomagnetic.GeomagneticField | None]:
     """The declination of the magnetic heading as configured (``mag.declination_source``).
 
     Parameters
@@ -216,6 +251,8 @@ def declination_for(config: RunConfig, L_b: float, lambda_b: float | None,
         Latitude and longitude [rad] (lambda_b may be None when the WMM is not needed).
     h_b : float
         Ellipsoidal height [m].
+    t_imu_s : array_like, optional
+        IMU times [s]: the date when ``time.date`` is not given (:func:`log_date`).
 
     Returns
     -------
@@ -234,12 +271,16 @@ def declination_for(config: RunConfig, L_b: float, lambda_b: float | None,
         ``wmm`` without ``time.date``, or the WMM needed and no longitude known.
     """
     choice = config["mag.declination_source"]
-    date = config["time.date"]
+    date, date_from = log_date(config, t_imu_s)
     if choice == "auto":
         choice = "wmm" if date is not None else "config"
     if choice == "config":
+        raw_mag = (getattr(config, "raw", None) or {}).get("mag")
+        configured = (isinstance(raw_mag, dict) and "declination" in raw_mag) or \
+            float(config["mag.declination"]) != 0.0
         return (float(config["mag.declination"]), float(DECLINATION_SIGMA_DEFAULT),
-                "mag.declination (configured)", None)
+                "mag.declination (configured)" if configured else
+                "mag.declination (default 0, not configured)", None)
     if date is None:
         raise ConfigError("mag.declination_source: wmm needs the date of the log", source="time.date",
                           hint="give time.date (YYYY-MM-DD), or mag.declination_source: config")
@@ -251,7 +292,7 @@ def declination_for(config: RunConfig, L_b: float, lambda_b: float | None,
     if sigma is None:
         sigma = DECLINATION_SIGMA_DEFAULT if wmm.within_validity else DECLINATION_SIGMA_EXTRAPOLATED
     source = (f"{wmm.model} at {np.degrees(L_b):.4f}, {np.degrees(lambda_b):.4f} deg, {h_b:.0f} m "
-              f"on {date:.3f} (time.date)")
+              f"on {date:.3f} ({date_from})")
     return float(wmm.declination), float(sigma), source, wmm
 
 
@@ -273,7 +314,7 @@ def _mag_heading(config: RunConfig, imu: ImuData, gnss: GnssData | None, mag: Ma
         return rec, None, notes
     pos = _wmm_position(config, imu, gnss)
     lam, h = (None, None) if pos is None else pos
-    D, sigma_D, source, wmm = declination_for(config, L_b, lam, h)
+    D, sigma_D, source, wmm = declination_for(config, L_b, lam, h, imu.time)
     rec["declination_deg"] = float(np.degrees(D))
     rec["declination_source"] = source
     rec["sigma_declination_deg"] = float(np.degrees(sigma_D))

@@ -318,6 +318,7 @@ def input_checks(config: RunConfig, imu: ImuData | None, gnss: GnssData | None,
     from types import SimpleNamespace
 
     from insproc.integrity.inputs import check_inputs
+    from insproc.pipeline.align import log_date
 
     C_s_b = np.asarray(getattr(config.imu.format, "C_s_b", np.eye(3)), dtype=float)
     imu_s = None if imu is None else SimpleNamespace(
@@ -335,7 +336,8 @@ def input_checks(config: RunConfig, imu: ImuData | None, gnss: GnssData | None,
         g = gnss.between(float(imu.time[0]) - 1.0, float(imu.time[-1]) + 1.0)
         gnss = g if len(g) else None
     return check_inputs(imu_s, gnss, mag, imu_spec=spec, position=position,
-                        decimal_year=config["time.date"], mag_hard_iron_b=hard, mag_soft_iron=soft,
+                        decimal_year=log_date(config, None if imu is None else imu.time)[0],
+                        mag_hard_iron_b=hard, mag_soft_iron=soft,
                         gnss_sigma_scale=config["gnss.sigma_scale"],
                         gnss_default_sigma_r_n=config["gnss.sigma"],
                         gnss_default_sigma_v_n=config["gnss.velocity_sigma"],

@@ -71,6 +71,7 @@ def input_check_report(cfg):
     from insproc.errors import ConfigError
     from insproc.integrity.inputs import check_inputs
     from insproc.io.rawcsv import read_gnss_raw, read_imu_raw, read_mag_raw
+    from insproc.pipeline.align import log_date
 
     if cfg.imu.file is None and cfg.gnss.file is None and cfg.mag.file is None:
         raise ConfigError("no input log given", source="imu.file",
@@ -103,7 +104,8 @@ def input_check_report(cfg):
             soft = C.T @ np.asarray(cfg["mag.soft_iron"], dtype=float) @ C
     return check_inputs(
         imu, gnss, mag, imu_spec=_imu_spec(cfg), position=position,
-        decimal_year=cfg["time.date"], mag_hard_iron_b=hard, mag_soft_iron=soft,
+        decimal_year=log_date(cfg, None if imu is None else imu.time)[0],
+        mag_hard_iron_b=hard, mag_soft_iron=soft,
         gnss_sigma_scale=cfg["gnss.sigma_scale"], gnss_default_sigma_r_n=cfg["gnss.sigma"],
         gnss_default_sigma_v_n=cfg["gnss.velocity_sigma"], extra_events=extra)
 
