@@ -719,6 +719,9 @@ class MessageStreams:
                 info[name]["sigma_v"] = _median_sigma(cols["sigma_v"])
         if velocity is not None and log.gnss is not None:
             log.gnss = _merge_velocity(log.gnss, velocity, info)
+        elif log.gnss is not None and log.gnss.v_ea_n is None and \
+                opts.topics.get("gnss_velocity") is None:
+            _unread_twist(src, streams["gnss"].topic, all_topics, info)
         if opts.gnss_covariance == "ignore" and log.gnss is not None:
             from dataclasses import replace
 
@@ -884,6 +887,26 @@ def read_log(path: str | os.PathLike[str], options: McapOptions | None = None) -
     if not is_mcap_file(path) and is_rosbag(path):
         return read_rosbag(path, options)
     return read_mcap(path, options)
+
+
+def _unread_twist(src: str, fix_topic: str, all_topics: dict[str, str], info: dict) -> None:
+    """Say the one twist topic of a log whose GNSS fixes have no velocities, and not read it.
+
+    A ``TwistWithCovarianceStamped`` is read as the GNSS velocity (ENU) only from
+    ``gnss.velocity_topic``: the type is also a body-frame wheel or visual odometry's, whose
+    velocity read as the receiver's would turn the course.  When the log has exactly one such
+    topic, ``info["gnss_velocity"]`` names it and a warning on stderr says how to read it
+    (the fixes' positions then give the course through their slope)."""
+    types = INPUT_TYPES["gnss_velocity"]
+    twists = sorted(t for t, m in all_topics.items() if m in types)
+    if len(twists) != 1:
+        return
+    line = (f"the GNSS fixes ({fix_topic}) carry no velocities and the log's one "
+            f"{types[0].rsplit('/', 1)[-1]} topic {twists[0]} is not read as their velocity "
+            f"(the type is also a body-frame odometry's): set gnss.velocity_topic: "
+            f"{twists[0]} if it is the receiver's (ENU); the positions' slope gives the course")
+    info["gnss_velocity"] = {"topic": None, "not_read": twists[0], "note": line}
+    logging.getLogger(__name__).warning("%s: %s", src, line)
 
 
 def _merge_velocity(gnss: GnssData, vel: dict, info: dict) -> GnssData:

@@ -109,3 +109,32 @@ def test_pdr_fit_from_poor_positions_is_a_finding(texting):
     print("\n" + "\n".join(f.detail for f in res.findings))
     assert res.findings
     assert all(f.type == "pdr_calibration" and f.severity == "error" for f in res.findings)
+
+
+@pytest.mark.parametrize("kind", ["mcap", "ros1"])
+def test_one_twist_beside_the_fixes_is_named_not_read(tmp_path, kind, caplog):
+    """A TwistWithCovarianceStamped is the GNSS velocity only from gnss.velocity_topic (the
+    type is also a body-frame odometry's): the one such topic of a log is named, with how to
+    read it, and the fixes stay positions-only; named, it is read."""
+    from insproc.io.mcap_input import McapOptions, read_log
+    from tests.mcap_helpers import imu_msg, navsat_msg, twist_msg, write_log
+    from tests.rosbag_helpers import mcap_messages, write_ros1_bag
+
+    t0 = 1_700_000_000.0
+    t = t0 + 0.01 * np.arange(50)
+    tg = t0 + 0.1 * np.arange(5)
+    path = write_log(tmp_path / "log.mcap", {
+        "/imu": ("sensor_msgs/msg/Imu", [(tk, imu_msg(tk, (0, 0, 0.01), (0, 0, 9.81))) for tk in t]),
+        "/gnss/fix": ("sensor_msgs/msg/NavSatFix",
+                      [(tk, navsat_msg(tk, 45.0 + 1e-6 * k, 7.0, 250.0)) for k, tk in enumerate(tg)]),
+        "/gnss/vel": ("geometry_msgs/msg/TwistWithCovarianceStamped",
+                      [(tk, twist_msg(tk, (0.0, 0.1, 0.0))) for tk in tg])})
+    if kind == "ros1":
+        path = write_ros1_bag(tmp_path / "log.bag", mcap_messages(path))
+    with caplog.at_level("WARNING"):
+        log = read_log(path, McapOptions())
+    assert log.gnss.v_ea_n is None
+    assert log.info["gnss_velocity"]["not_read"] == "/gnss/vel"
+    assert "gnss.velocity_topic: /gnss/vel" in caplog.text
+    named = read_log(path, McapOptions(topics={"gnss_velocity": "/gnss/vel"}))
+    np.testing.assert_allclose(named.gnss.v_ea_n[:, 0], 0.1)
