@@ -1,8 +1,9 @@
 """Every command that takes an IMU log handles bad records as `insproc run` does: a log with
-NaN records, a line that is no number and a repeated time stamp is read, the records are left
-out, and each command says so on stderr in the same words (the file, the line of the first
-such record, the count), exit status 1.  And every such command takes a ROS bag or an MCAP as
-its positional argument, as `insproc run log.bag` does.
+NaN records (two episodes far apart), a line that is no number and a repeated time stamp is
+read, those records are left out and every good record between them is kept, and each command
+says so on stderr in the same words (the file, the line of the first such record, the count),
+exit status 1.  And every such command takes a CSV log, a ROS bag or an MCAP as its positional
+argument, as `insproc run log.bag` does.
 
 The log is `insproc simulate`'s: a walker standing 62 s (long enough for an Allan analysis),
 then walking, with a consumer IMU at 100 Hz, GNSS and a magnetometer."""
@@ -35,6 +36,8 @@ segments:
 NAN_LINES = (1201, 1202, 1203)
 TEXT_LINE = 2501
 REPEAT_LINE = 4001
+#: a second NaN episode (one value), far from the first (a line of the damaged file)
+NAN2_LINE = 6501
 
 #: the commands that take an IMU log, and the arguments each needs besides it
 COMMANDS = {
@@ -69,8 +72,12 @@ def sim(tmp_path_factory):
     cells[4] = "0.1x"
     lines[TEXT_LINE - 1] = ",".join(cells)
     lines.insert(REPEAT_LINE - 1, lines[REPEAT_LINE - 2])       # the record before, again
+    cells = lines[NAN2_LINE - 1].split(",")
+    cells[5] = "NaN"
+    lines[NAN2_LINE - 1] = ",".join(cells)
     (root / "bad.csv").write_text("\n".join(lines) + "\n")
-    t = {k: float(lines[k - 1].split(",")[0]) for k in (NAN_LINES[0], TEXT_LINE - 1, REPEAT_LINE)}
+    t = {k: float(lines[k - 1].split(",")[0])
+         for k in (*NAN_LINES, TEXT_LINE - 1, REPEAT_LINE, NAN2_LINE)}
     return {"imu": str(sim / "imu.csv"), "bad": str(root / "bad.csv"), "gnss": str(sim / "gnss.csv"),
             "mag": str(sim / "mag.csv"), "yaw": first["yaw"], "t": t,
             "pos": f"{first['lat']},{first['lon']},{first['height']}"}
@@ -97,7 +104,7 @@ def run_lines(sim, tmp_path_factory):
 def test_run_says_each_kind_once_with_file_line_and_count(run_lines, sim):
     bad = sim["bad"]
     assert run_lines == [
-        f"insproc: warning: {bad}:{NAN_LINES[0]}: 3 records with NaN left out "
+        f"insproc: warning: {bad}:{NAN_LINES[0]}: 4 records with NaN left out "
         f"(first at t={sim['t'][NAN_LINES[0]]:.3f} s)",
         # an unreadable line is dated by the record before it
         f"insproc: warning: {bad}:{TEXT_LINE}: 1 unreadable line left out "
@@ -120,6 +127,79 @@ def test_every_command_leaves_out_and_says_the_same(command, sim, run_lines, tmp
     clean = invoke(*COMMANDS[command](tmp_path / "clean", sim), "--imu", sim["imu"], *COMMON,
                    "--init-pos", sim["pos"])
     assert clean.exit_code == 0 and clean.stderr == "", clean.output
+
+
+def good_times(sim) -> np.ndarray:
+    """Times of the records of the damaged log that are good (the clean log's, less the
+    records damaged), from the first damage to the last."""
+    t = np.loadtxt(sim["imu"], delimiter=",", skiprows=1, usecols=0)
+    bad = [sim["t"][k] for k in (*NAN_LINES, NAN2_LINE)] + [
+        float(np.loadtxt(sim["imu"], delimiter=",", skiprows=TEXT_LINE - 1, max_rows=1)[0])]
+    t = t[(t >= min(bad)) & (t <= max(bad))]
+    return t[~np.isin(np.round(t, 6), np.round(bad, 6))]
+
+
+@pytest.mark.parametrize("command", ["run", "ahrs"])
+def test_every_good_record_between_the_episodes_is_kept(command, sim, tmp_path):
+    """The epochs written between the first and the last damage are the good records there,
+    every one (the damaged ones alone left out), and the gaps bridged are one or two sample
+    intervals long."""
+    import polars as pl
+
+    r = invoke(*COMMANDS[command](tmp_path / "o", sim), "--imu", sim["bad"], *COMMON,
+               "--init-pos", sim["pos"], "--quiet")
+    assert r.exit_code == 1, r.output
+    table = "forward.csv" if (tmp_path / "o" / "forward.csv").is_file() else \
+        "trajectory.csv" if command == "run" else "attitude.csv"
+    t = pl.read_csv(tmp_path / "o" / table)["time"].to_numpy()
+    want = good_times(sim)
+    got = t[(t >= want[0] - 1e-6) & (t <= want[-1] + 1e-6)]
+    assert got.size == want.size and np.allclose(got, want, atol=1e-6), (got.size, want.size)
+    gaps = [ln for ln in r.stderr.splitlines() if "gaps in the imu log bridged" in ln]
+    assert len(gaps) == 1 and "the longest 0.04 s" in gaps[0], r.stderr
+
+
+def test_gnss_fixes_far_apart_left_out_alone(sim, tmp_path):
+    """Two GNSS fixes with NaN, far apart: those two are left out (one event each, its own
+    time and one record), every other fix is used, and the finding names the first."""
+    lines = Path(sim["gnss"]).read_text().splitlines()
+    for k in (21, 51):
+        cells = lines[k - 1].split(",")
+        cells[1] = "nan"
+        lines[k - 1] = ",".join(cells)
+    bad = tmp_path / "gnss_bad.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    t = {k: float(lines[k - 1].split(",")[0]) for k in (21, 51)}
+    r = invoke(*COMMANDS["run"](tmp_path / "run", {**sim, "gnss": bad}), "--imu", sim["imu"],
+               *COMMON, "--init-pos", sim["pos"], "--quiet")
+    assert r.exit_code == 1, r.output
+    assert said(r) == [f"insproc: warning: {bad}:21: 2 records with NaN left out "
+                       f"(first at t={t[21]:.3f} s)"], r.stderr
+    assert "inputs_left_out" not in r.stderr and "records left out by the input" not in r.stderr
+    record = json.loads((tmp_path / "run" / "integrity.json").read_text())
+    repaired = [e for e in record["input"]["events"] if e["type"] == "repaired"]
+    assert [(e["t_start"], e["t_end"], e["samples"]) for e in repaired] == \
+        [(t[21], t[21], 1), (t[51], t[51], 1)]
+    n = len(lines) - 1
+    assert record["input"]["sensors"]["gnss"]["used_samples"] == n - 2
+
+
+@pytest.mark.parametrize("command", ["run", "ahrs", "pdr", "allan", "check", "align"])
+def test_every_command_takes_a_csv_log_as_its_argument(command, sim, tmp_path):
+    """`insproc allan static.csv -o spec.yaml` (the README's usage): a CSV log given as the
+    positional argument is the IMU log, not a config, for every command that takes a log."""
+    args = {"run": ["-o", tmp_path / "o", "--no-plots", "--no-smooth", "--gnss", sim["gnss"]],
+            "ahrs": ["-o", tmp_path / "o", "--no-plots"], "pdr": ["-o", tmp_path / "o"],
+            "allan": ["-o", tmp_path / "spec.yaml"], "check": [],
+            "align": ["-o", tmp_path / "o", "--mag", sim["mag"]]}[command]
+    r = invoke(command, sim["imu"], *args, *COMMON, "--init-pos", sim["pos"])
+    assert "config file is" not in r.output and "a config must" not in r.output, r.output
+    assert r.exit_code == 0 and r.stderr == "", r.output
+    if command == "allan":
+        import yaml
+
+        spec = yaml.safe_load((tmp_path / "spec.yaml").read_text())
+        assert spec, spec
 
 
 def imu_tools_bag(sim, path, unit: str = "gauss"):
@@ -194,7 +274,7 @@ def test_magnetometer_records_left_out_alike_in_run_and_magcal(sim, tmp_path):
     _, m = swing(np.random.default_rng(3), 700)
     write_mag(MagData(time=0.05 + 0.1 * np.arange(len(m)), m_b=m), tmp_path / "mag.csv")
     lines = (tmp_path / "mag.csv").read_text().splitlines()
-    for k in (101, 102):
+    for k in (101, 102, 601):                           # two episodes, far apart
         cells = lines[k - 1].split(",")
         cells[1] = "nan"
         lines[k - 1] = ",".join(cells)
@@ -202,7 +282,7 @@ def test_magnetometer_records_left_out_alike_in_run_and_magcal(sim, tmp_path):
     bad = tmp_path / "bad_mag.csv"
     bad.write_text("\n".join(lines) + "\n")
     t = {k: float(lines[k - 1].split(",")[0]) for k in (101, 301)}
-    want = [f"insproc: warning: {bad}:101: 2 records with NaN left out (first at t={t[101]:.3f} s)",
+    want = [f"insproc: warning: {bad}:101: 3 records with NaN left out (first at t={t[101]:.3f} s)",
             f"insproc: warning: {bad}:301: 1 record repeating the previous time stamp left out "
             f"(first at t={t[301]:.3f} s)"]
     r = invoke(*COMMANDS["run"](tmp_path / "run", sim), "--imu", sim["imu"], *COMMON,
@@ -212,7 +292,9 @@ def test_magnetometer_records_left_out_alike_in_run_and_magcal(sim, tmp_path):
     assert r.exit_code == 1 and [w for w in said(r) if "(mag_field)" not in w] == want, r.output
     r = invoke("magcal", "--mag", bad, "--intensity", "48.9", "-o", tmp_path / "cal.yaml")
     assert r.exit_code == 1 and said(r) == want, r.output
-    assert (tmp_path / "cal.yaml").is_file()
+    # every good record calibrates: the 700 records less the 3 with NaN (the repeat is extra)
+    head = (tmp_path / "cal.yaml").read_text().splitlines()[1]
+    assert head.startswith(f"# {len(m) - 3} samples,"), head
 
 
 def test_unit_vector_magnetometer_aligns_a_run(sim, tmp_path):

@@ -631,3 +631,20 @@ def test_a_counter_crossing_a_power_of_ten_is_not_a_cut_line(tmp_path):
     assert read_imu_raw(path, fmt).events == ()
     path.write_text("\n".join(["0.100,0.027,1.013,-0.671,3.082,0.198,999"] + rows) + "\n")
     assert [e.type for e in read_imu_raw(path, fmt).events] == ["incomplete_line"]
+
+
+def test_exclusion_mask_removes_the_records_an_event_names():
+    """A repeated or backward time, a NaN time or a NaN value removes that record alone, not
+    the good records of the event's span (the records around a NaN time, the earlier record
+    of a repeated time, the records between the lowest and the latest time of a step back)."""
+    t = np.array([0.0, 0.1, 0.2, 0.2, 0.3, 0.4, 0.35, 0.5, np.nan, 0.7, 0.8, 0.9])
+    x = np.ones((t.size, 6))
+    x[10, 2] = np.nan
+    events = check_time(t, sensor="imu")
+    assert {e.type for e in events} >= {"duplicate_time", "time_backwards", "nan"}
+    events.append(IntegrityEvent("imu", "gyro_z", 0.8, 0.8, "nan", "error", "excluded", "", 1))
+    assert np.flatnonzero(exclusion_mask(events, "imu", t, x)).tolist() == [3, 6, 8, 10]
+    # a reader's events name records it has left out already: nothing more goes
+    reader = [IntegrityEvent("imu", "*", 0.1, 0.9, "repaired", "warning", "excluded", "", 4),
+              IntegrityEvent("imu", "line", 0.2, 0.3, "malformed_line", "error", "excluded", "", 1)]
+    assert not exclusion_mask(reader, "imu", t, x).any()
