@@ -15,7 +15,7 @@ imu:
   errors: null
   # added to the IMU times after their column map [s] (a logger's latency)
   time_offset: 0.0
-  # estimate the IMU clock offset against the GNSS positions from the motion (yaw rate against course rate, horizontal specific force against track acceleration) and add it to imu.time_offset; reported in run.json
+  # estimate the IMU clock offset against GNSS time from the motion (yaw rate against course rate, horizontal specific force against track acceleration; from the GNSS velocities and positions, the more precise) and add it to imu.time_offset when decided and beyond 3 sigma of it; reported in run.json
   estimate_time_offset: false
   # imu.estimate_time_offset searches offsets up to this size [s]; null: every offset the logs' overlap allows
   time_offset_search: 10.0

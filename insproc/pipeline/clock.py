@@ -1,7 +1,9 @@
 """The IMU time offset of a run: configured (``imu.time_offset``) and, with
 ``imu.estimate_time_offset``, estimated from the motion against the GNSS velocities and
 positions (:func:`insproc.sensors.clock.imu_time_offset`, the estimator ``insproc inspect``
-uses too; offsets up to ``imu.time_offset_search`` are searched) and added to it.
+uses too; offsets up to ``imu.time_offset_search`` are searched) and added to it when its
+correlation peak is decided and it is significant (beyond :data:`SIGNIFICANCE` sigma of the
+configured offset, the prior).
 
 The offset is added to the IMU times after their column map (``t = t_mapped + offset``);
 the magnetometer and odometry logs keep their own times.
@@ -14,10 +16,14 @@ from dataclasses import replace
 import numpy as np
 
 from insproc.errors import ConfigError
-from insproc.sensors.clock import gnss_velocity_latency, imu_time_offset
+from insproc.sensors.clock import OFFSET_DECIDED, gnss_velocity_latency, imu_time_offset
 from insproc.timeseries import GnssData, ImuData
 
-__all__ = ["apply_imu_time_offset", "velocity_latency"]
+__all__ = ["SIGNIFICANCE", "apply_imu_time_offset", "velocity_latency"]
+
+#: An estimated offset is added to the configured one only beyond this many sigmas of it
+#: (and when its correlation peak is decided): the configured value is the prior.
+SIGNIFICANCE = 3.0
 
 
 def apply_imu_time_offset(config, imu: ImuData, gnss: GnssData | None) -> tuple[ImuData, dict | None]:
@@ -55,6 +61,13 @@ def apply_imu_time_offset(config, imu: ImuData, gnss: GnssData | None) -> tuple[
                              f"motion correlation against the GNSS {est.source or 'track'}")
         if est.offset is None:
             record["note"] = f"not estimated: {est.note}; the configured offset is used"
+        elif est.confidence < OFFSET_DECIDED:
+            record["note"] = (f"not applied: the correlation peak is not decided (confidence "
+                              f"{est.confidence:.2f}); the configured offset is used")
+        elif abs(est.offset) <= SIGNIFICANCE * est.sigma:
+            record["note"] = (f"not applied: {est.offset:+.4f} s is within {SIGNIFICANCE:g} "
+                              f"sigma ({est.sigma:.4f} s) of the configured offset, which is "
+                              "used")
         else:
             offset += est.offset
     record["applied_s"] = offset

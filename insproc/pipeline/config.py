@@ -80,7 +80,7 @@ OPTIONS: tuple[Option, ...] = (
     Option("imu.grade", None, "IMU grade preset (noise model of the filter): " + ", ".join(IMU_GRADES), "choice", choices=IMU_GRADES),
     Option("imu.errors", None, "IMU error spec in datasheet units (accelerometer:/gyroscope: sections), overriding the grade", "mapping"),
     Option("imu.time_offset", 0.0, "added to the IMU times after their column map [s] (a logger's latency)", "quantity", unit="s"),
-    Option("imu.estimate_time_offset", False, "estimate the IMU clock offset against the GNSS positions from the motion (yaw rate against course rate, horizontal specific force against track acceleration) and add it to imu.time_offset; reported in run.json", "bool"),
+    Option("imu.estimate_time_offset", False, "estimate the IMU clock offset against GNSS time from the motion (yaw rate against course rate, horizontal specific force against track acceleration; from the GNSS velocities and positions, the more precise) and add it to imu.time_offset when decided and beyond 3 sigma of it; reported in run.json", "bool"),
     Option("imu.time_offset_search", 10.0, "imu.estimate_time_offset searches offsets up to this size [s]; null: every offset the logs' overlap allows", "quantity", unit="s", minimum=0.0, exclusive_minimum=True),
     Option("imu.coning_sculling", True, "apply coning and sculling compensation to the increments", "bool"),
     Option("gnss.velocity_latency", 0.0, "the GNSS velocities describe the motion this long before their time stamp [s] (a receiver's filtered velocity lags its position)", "quantity", unit="s"),

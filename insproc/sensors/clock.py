@@ -645,6 +645,22 @@ def _drift(est: ClockOffset, sig: _Signals) -> ClockOffset:
     return est
 
 
+def _span_scatter(best: ClockOffset, cands: list) -> float:
+    """How far the other decided spans of the chosen source put the offset [s]: the
+    inverse-variance weighted RMS of their offsets about the chosen one.  They see the same
+    motion through other bandwidths; when their offsets scatter beyond their sigmas (a few
+    turns, whose shape the noise distorts: a robot's two turns gave 0.062 +- 0.019 s at a 1 s
+    span, -0.005, -0.058 and -0.089 s at 2, 4 and 8 s), the curvature bound is too small and
+    this scatter is the honest sigma."""
+    same = [c[0] for c in cands if c[0].source == best.source and c[0].offset is not None
+            and c[0].confidence >= OFFSET_DECIDED and c[0].sigma]
+    if len(same) < 2:
+        return 0.0
+    w = np.array([1.0 / max(e.sigma, SIGMA_FLOOR_S) ** 2 for e in same])
+    d = np.array([e.offset - best.offset for e in same])
+    return float(math.sqrt(float(w @ (d * d)) / float(w.sum())))
+
+
 def motion_time_offset(t_imu: np.ndarray, yaw_rate: np.ndarray, f_horizontal: np.ndarray,
                        t_gnss: np.ndarray, L_a: np.ndarray | None = None,
                        lambda_a: np.ndarray | None = None, v_ea_n: np.ndarray | None = None, *,
@@ -744,7 +760,7 @@ def motion_time_offset(t_imu: np.ndarray, yaw_rate: np.ndarray, f_horizontal: np
         # what the match cannot tell from a delay: a lever arm ahead of the IMU leads the
         # course by l_x / v, a car's sideslip follows the turn (a few ms each); and the
         # difference to the other GNSS source when both decide
-        floor = SIGMA_FLOOR_S
+        floor = max(SIGMA_FLOOR_S, _span_scatter(best, cands))
         for _, o_off, o_sig, o_conf in others:
             d = abs(o_off - best.offset)
             if o_conf >= OFFSET_DECIDED and d > 3.0 * math.hypot(o_sig, best.sigma):

@@ -27,7 +27,7 @@ def test_the_date_from_unix_stamps():
 def test_gps_stamps_give_the_date_and_clocks_from_zero_do_not():
     cfg = resolve_config({})
     gps = T_UNIX - 315964800.0 + 18.0                       # the same instant in GPS time
-    year, src = log_date(cfg, np.array([gps, gps + 100.0]))
+    year, _ = log_date(cfg, np.array([gps, gps + 100.0]))
     # read as Unix time it is 2013, as GPS time 2023: not decided, no date
     assert year is None or year == pytest.approx(YEAR, abs=1e-3)
     assert log_date(cfg, np.arange(0.0, 100.0, 0.01))[0] is None
