@@ -35,8 +35,9 @@ The confidence compares the peak with the correlations at the other lags: ``z``,
 distance from their median in robust standard deviations, and the gap to the second-best
 peak more than a few seconds away.  The sigma is the larger of the curvature bound
 ``sigma^2 = (1 - rho^2) / (N rho |rho''|)`` (N independent epochs, one per smoothing span)
-and half the difference of the two halves of the log.  The decided candidate of smallest
-sigma is returned (its sigma at least half its difference from the other GNSS source's,
+and half the difference of the two halves of the log, and at least the scatter of the other
+decided differentiation spans' offsets about it (few turns: the noise distorts their shape
+differently in each bandwidth).  The decided candidate of smallest sigma is returned (its sigma at least half its difference from the other GNSS source's,
 when the two disagree beyond their sigmas); ``t_gnss = t_imu + offset``.
 """
 

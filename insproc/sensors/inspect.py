@@ -39,7 +39,9 @@ are left out where the antenna moves.
 Gyro units (:func:`decide_gyro_units`).  Evidence, summed per hypothesis (rad/s, deg/s,
 deg/h): the peak turn rate in motion (vehicles turn at 0.05-2 rad/s); the speed that the
 lateral acceleration implies in turns (``a_lat = v omega_down``: ``v`` must be 1.5-45 m/s);
-the ratio of the yaw rate to the GNSS course rate when a GNSS file is given; the static mean
+the ratio of the yaw rate to the GNSS course rate when a GNSS file is given; the gyro rates
+against the turning of the gravity direction (not for a walker, whose step accelerations
+turn the specific force far faster than the trunk tilts); the static mean
 against the Earth rate (7.292e-5 rad/s = 0.0042 deg/s = 15 deg/h; a hypothesis that puts a
 gyro at rest clearly below the Earth rate is implausible, one that matches it supports,
 a larger one says the bias dominates and decides nothing); and the static noise level.
@@ -64,10 +66,12 @@ cross-correlated with the GNSS course rate, with its sign (a negative peak is no
 the horizontal specific-force magnitude with the GNSS horizontal acceleration; for a walker
 the heading is then matched with the course; windows along the log give a clock drift.  The
 confidence compares the peak with the correlations at every other shift and with the
-second-best peak.  From the time bases of both files the offset says whether the IMU is on
-UTC and the GNSS on GPS time (the GPS-UTC leap seconds, 18 s since 2017); an estimate within
-three sigma (at least 0.05 s) of the offset that the time bases imply is replaced by that
-exact value.
+second-best peak; an estimate's confidence is that times the chance that its error is below
+:data:`OFFSET_TOLERANCE_S` (a peak that stands out but has a sigma of a second decides
+nothing).  The offset that the time bases of both files imply is the prior: 0 on one time
+scale (Unix and Unix, GPS and GPS, two clocks from 0), the GPS-UTC leap seconds (18 s since
+2017) between UTC and GPS time; an estimate within three sigma (at least 0.05 s) of it is
+not significant and that exact value is used, so only a significant estimate is proposed.
 
 Magnetometer units (:func:`decide_mag_units`): the field magnitude against the Earth's
 22-67 uT in uT, nT, gauss or mG.
@@ -1805,7 +1809,7 @@ def inspect_imu(time_raw, gyro_raw, accel_raw, *, rate_hz: float | None = None,
                 else:
                     # an estimate is proposed as decided only when it is also precise
                     p_ok = _precision(offset_info["sigma"])
-                    if p_ok < 1.0:
+                    if p_ok < 0.995:
                         ev += (f"; confidence {conf:.2f} of the peak times {p_ok:.2f}, the "
                                f"chance that {offset_info['sigma']:.3f} s of sigma keep the "
                                f"error below {OFFSET_TOLERANCE_S:g} s")
