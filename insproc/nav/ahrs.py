@@ -231,6 +231,11 @@ class AhrsSettings:
         Shortest still window at the start of the log whose mean angular rate is taken as
         the gyro bias [s] (it must also be long enough for the mean's noise
         ``sqrt(S_g / T)`` to be below half of ``gyro_bias_sd``).
+    still_edge : float
+        How much of a rest the stationary test's window cuts off where motion begins (half
+        its window) [s]: a still window is long enough when the rest it stands for, its
+        samples' span (one sample interval each) plus this at each end next to motion,
+        reaches ``bias_start_window``.
     bias_start_sigmas : float
         The mean rate of the still window less the Earth rate must be within this many
         1-sigma of the grade's bias (``gyro_bias_sd`` and the window's noise) on every axis,
@@ -273,6 +278,7 @@ class AhrsSettings:
     tau_bias: float = 60.0
     init_gyro_bias: bool = True
     bias_start_window: float = 2.0
+    still_edge: float = 0.0
     bias_start_sigmas: float = 4.0
     gyro_noise_psd: float = math.radians(1.0 / 60.0) ** 2
     gyro_bias_sd: float = math.radians(200.0 / 3600.0)
@@ -296,7 +302,8 @@ class AhrsSettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0, got {value!r}")
-        for name in ("level_holdoff", "field_learning_time", "reacquire_after", "gyro_noise_psd",
+        for name in ("level_holdoff", "still_edge", "field_learning_time", "reacquire_after",
+                     "gyro_noise_psd",
                      "gyro_bias_sd", "gyro_bias_psd", "accel_noise_psd", "accel_bias_sd",
                      "accel_bias_psd", "gyro_scale_sd", "gyro_misalignment_sd"):
             value = getattr(self, name)
@@ -1549,9 +1556,14 @@ def _window_bias(t: np.ndarray, omega_ib_b: np.ndarray, k0: int, k1: int,
     per_h = math.degrees(1.0) * 3600.0
     T = float(t[k1 - 1] - t[k0])
     S_g = settings.gyro_noise_psd
-    T_min = max(settings.bias_start_window, S_g / (0.5 * sd) ** 2 if sd > 0 else 0.0)
+    T_noise = S_g / (0.5 * sd) ** 2 if sd > 0 else 0.0
+    T_min = max(settings.bias_start_window, T_noise)
     window = (float(t[k0]), float(t[k1 - 1]))
-    if T < T_min:
+    # the rest the still samples stand for: one sample interval each, and the part of the
+    # rest the stationary test's window cuts off at each end next to motion
+    dt = float(np.median(np.diff(t[k0:k1]))) if k1 - k0 > 1 else 0.0
+    T_rest = T + dt + settings.still_edge * (int(k0 > 0) + int(k1 < t.size))
+    if T_rest < settings.bias_start_window or T < T_noise:
         return window, None, f"only {T:.3g} s at rest (at least {T_min:.3g} s needed)"
     mean = np.asarray(omega_ib_b[k0:k1], dtype=float).mean(axis=0)
     expected = np.zeros(3) if expected_rate_b is None else np.asarray(expected_rate_b, float)

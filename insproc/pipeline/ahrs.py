@@ -224,6 +224,7 @@ def ahrs_settings(config: RunConfig, options: dict[str, Any], spec=None) -> Ahrs
         accel_bias_psd=worst(spec.accel_bias_psd),
         gyro_scale_sd=worst(spec.gyro_scale_sd),
         gyro_misalignment_sd=worst(spec.gyro_misalignment_sd),
+        still_edge=0.5 * float(config["zupt.window"]),     # the rest test's window (still_samples)
     )
     try:
         return AhrsSettings(**kw)
