@@ -24,8 +24,8 @@ import numpy as np
 from insproc import earth
 from insproc.timeseries import GnssData
 
-__all__ = ["slope", "track_velocity", "slope_sigma", "slope_end_sigma", "PositionVelocity",
-           "velocity_from_positions", "span_for_speed"]
+__all__ = ["slope", "track_velocity", "slope_sigma", "slope_end_sigma", "mean_slope_gain",
+           "PositionVelocity", "velocity_from_positions", "span_for_speed"]
 
 #: Spans tried for a track velocity, shortest first [s].
 SPANS_S = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0)
@@ -75,6 +75,24 @@ def slope_end_sigma(sigma_r, m: int):
     k = np.arange(-m, m + 1, dtype=float)
     w = np.cumsum((k / np.sum(k * k))[::-1])[::-1]
     return np.asarray(sigma_r, dtype=float) * float(np.sqrt(np.sum(w * w)))
+
+
+def mean_slope_gain(m: int, n: int) -> float:
+    """1-sigma of the mean of ``n`` consecutive slope velocities (half-width ``m``) over that
+    of one, for white position noise.
+
+    The mean is a weighted sum of the positions, the kernels of the epochs added: those of
+    overlapping windows cancel inside the stretch, so that over ``n`` epochs well beyond the
+    window it is about the difference of the smoothed positions at the two ends over the
+    duration (``sqrt(2) slope_end_sigma / (n dt)``), far below one slope over
+    ``sqrt(S / T + 1)``."""
+    n = max(1, int(n))
+    k = np.arange(-m, m + 1, dtype=float)
+    kernel = k / np.sum(k * k)
+    c = np.zeros(n + 2 * m)
+    for i in range(n):
+        c[i:i + 2 * m + 1] += kernel
+    return float(np.linalg.norm(c) / (n * np.linalg.norm(kernel)))
 
 
 def _sigma_r(gnss: GnssData) -> np.ndarray:

@@ -591,7 +591,8 @@ def step_headings(steps: Steps, time, heading) -> Steps:
 
 def gnss_window_distances(steps: Steps, gnss_time, v_ea_n, *, window_s: float = 10.0,
                           min_speed: float = 0.3, heading_offset: float = 0.0,
-                          walking_direction: str = "course"):
+                          walking_direction: str = "course", velocity_span: float = 0.0,
+                          max_turn: float | None = None):
     """Least-squares rows for the step-length fit from GNSS velocities.
 
     The record is cut into windows of ``window_s`` between GNSS epochs; inside each, the
@@ -609,6 +610,11 @@ def gnss_window_distances(steps: Steps, gnss_time, v_ea_n, *, window_s: float = 
     noise, and the projection onto it then lengthens every window by about
     ``sigma_perp^2 / (2 v^2)``; the heading source's direction is independent of the GNSS
     noise, and a heading error ``e`` only shortens the window by ``1 - cos e``.
+
+    Velocities that are the positions' slope over ``velocity_span`` [s] are chords of the
+    path: through a turn their mean is shorter than the walk.  With ``max_turn`` [rad] a
+    window whose steps' heading turns more than that over the window and half the span on
+    either side is left out.
 
     Returns
     -------
@@ -652,6 +658,11 @@ def gnss_window_distances(steps: Steps, gnss_time, v_ea_n, *, window_s: float = 
         # the window must lie inside the bout: steps covering both of its ends
         if not (np.any((s0 <= ta) & (s1 >= ta)) and np.any((s0 <= tb) & (s1 >= tb))):
             continue
+        if max_turn is not None:
+            near = (s1 >= ta - 0.5 * velocity_span) & (s0 <= tb + 0.5 * velocity_span)
+            psi_w = np.unwrap(steps.heading[near])
+            if psi_w.size and float(np.max(psi_w) - np.min(psi_w)) > max_turn:
+                continue
         along = v[seg, 0] * u_g[seg, 0] + v[seg, 1] * u_g[seg, 1]
         if np.mean(along) < min_speed:
             continue
@@ -670,7 +681,8 @@ def fit_step_model(steps: Steps, gnss_time, v_ea_n, *, sigma_v: float = 0.1,
                    window_s: float = 10.0, prior: StepModel | None = None,
                    min_windows: int = 3, heading_offset: float = 0.0,
                    walking_direction: str = "course",
-                   end_sigma: float | None = None) -> StepModel:
+                   end_sigma: float | None = None, velocity_span: float = 0.0,
+                   max_turn: float | None = None) -> StepModel:
     """Fit the step-length coefficients per motion type by least squares from GNSS velocities.
 
     Each window of :func:`gnss_window_distances` is one equation ``X_w c = D_w`` with variance
@@ -694,11 +706,14 @@ def fit_step_model(steps: Steps, gnss_time, v_ea_n, *, sigma_v: float = 0.1,
         at each window end [m] (:func:`insproc.nav.gnss_track.slope_end_sigma`); their sum
         over a window is the difference of the two, variance ``2 end_sigma^2``, in place of
         the white-noise ``sigma_v^2 T_w dt_g``.
+    velocity_span, max_turn : float, optional
+        Windows turning more than ``max_turn`` are left out (:func:`gnss_window_distances`).
     """
     prior = prior or StepModel()
     X, D, var, kinds, _ = gnss_window_distances(steps, gnss_time, v_ea_n, window_s=window_s,
                                                 heading_offset=heading_offset,
-                                                walking_direction=walking_direction)
+                                                walking_direction=walking_direction,
+                                                velocity_span=velocity_span, max_turn=max_turn)
     var = var * sigma_v * sigma_v if end_sigma is None else np.full(var.shape, 2.0 * end_sigma**2)
     coef = dict(prior.coefficients)
     sig = dict(prior.sigma)

@@ -558,14 +558,27 @@ def _course_sigma(gnss: GnssData, track: _Track, residuals: np.ndarray) -> tuple
     """1-sigma of the mean course over the stretch [rad]: (velocity noise across the speed,
     averaged over the epochs; the spread of the residuals over the independent periods).
 
-    Velocities from the positions' slope over ``track.velocity_span`` share positions within
-    it: the stretch then holds ``span / velocity_span + 1`` independent ones."""
+    The course error is the velocity noise across the track (for noise alike in north and
+    east, the horizontal sigma over sqrt(2)) over the speed.  Velocities from the positions'
+    slope over ``track.velocity_span`` share positions: their mean over the stretch is
+    about the difference of the smoothed positions at its ends
+    (:func:`insproc.nav.gnss_track.mean_slope_gain`), and both the predicted noise and the
+    residuals' spread (noise alone: the window averages the gait's sway out) average down
+    by that gain rather than over independent epochs."""
     n = track.idx.size
     span = float(gnss.time[track.idx[-1]] - gnss.time[track.idx[0]])
-    n_ind = float(n) if track.velocity_span <= 0.0 else \
-        max(1.0, min(float(n), span / track.velocity_span + 1.0))
-    s_track = float(np.sqrt(np.mean((_velocity_sigma(gnss, track.idx) / track.speed) ** 2) / n_ind))
-    n_eff = max(1.0, min(float(n), span / max(TRACK_CORRELATION_S, track.velocity_span) + 1.0))
+    across = _velocity_sigma(gnss, track.idx) / np.sqrt(2.0) / track.speed
+    if track.velocity_span > 0.0:
+        from insproc.nav.gnss_track import mean_slope_gain
+
+        dt = float(np.median(np.diff(gnss.time))) if len(gnss) > 1 else 1.0
+        gain = mean_slope_gain(max(1, round(0.5 * track.velocity_span / dt)),
+                               int(round(span / dt)) + 1)
+        s_track = float(np.sqrt(np.mean(across**2)) * gain)
+        s_spread = float(np.std(residuals) * gain) if n > 1 else 0.0
+        return s_track, s_spread
+    s_track = float(np.sqrt(np.mean(across**2) / n))
+    n_eff = max(1.0, min(float(n), span / TRACK_CORRELATION_S + 1.0))
     s_spread = float(np.std(residuals) / np.sqrt(n_eff)) if n > 1 else 0.0
     return s_track, s_spread
 

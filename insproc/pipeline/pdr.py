@@ -31,10 +31,13 @@ MIN_CALIBRATION_S = 60.0
 RESIDUAL_GYRO_BIAS = np.radians(20.0) / 3600.0
 #: walking speed for the span of velocities from GNSS positions [m/s]
 WALKING_SPEED = 1.2
-#: a fitted heading offset with a larger 1-sigma is a finding [rad]
-OFFSET_SIGMA_LIMIT = np.radians(3.0)
+#: a fitted heading offset with a larger 1-sigma (after its prior: no better than a
+#: magnetometer's 5 deg) is a finding [rad]
+OFFSET_SIGMA_LIMIT = np.radians(5.0)
 #: a fitted step-length model with a larger scale 1-sigma is a finding [-]
 SCALE_SIGMA_LIMIT = 0.03
+#: largest turn of a step-length window with velocities from the positions' slope [rad]
+SLOPE_WINDOW_TURN = np.radians(15.0)
 
 
 @dataclass
@@ -339,13 +342,17 @@ def run_pdr(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
             speed = np.hypot(v[:, 0], v[:, 1])
             moving = speed[np.isfinite(speed) & (speed > 0.5)]
             v_walk = float(np.median(moving)) if moving.size else WALKING_SPEED
-            s_head = float(np.hypot(np.median(np.interp(steps.time, imu.time, sig)), s_post))
+            # the heading's error after the offset: what grew since the start (the initial
+            # error is common to every step, and the offset takes it out) and the offset's
+            s_grown = np.sqrt(np.maximum(np.interp(steps.time, imu.time, sig) ** 2 - sig[0] ** 2, 0.0))
+            s_head = float(np.hypot(np.median(s_grown), s_post))
             direction, b_course, b_heading = _walking_direction(
                 cv, float(np.median(np.diff(g.time))), v_walk, s_head)
             fitted = pdr.fit_step_model(steps, g.time, v, sigma_v=s_v,
                                         window_s=config["pdr.calibration_window"], prior=model,
                                         heading_offset=offset, walking_direction=direction,
-                                        end_sigma=cv.end_sigma)
+                                        end_sigma=cv.end_sigma, velocity_span=cv.span,
+                                        max_turn=SLOPE_WINDOW_TURN if cv.span > 0.0 else None)
             if any(fitted.fitted.values()):
                 model = fitted
                 calibration.update(fitted=True, source=cv.source, velocity_sigma_m_s=s_v,
