@@ -24,8 +24,8 @@ import numpy as np
 from insproc import earth
 from insproc.timeseries import GnssData
 
-__all__ = ["slope", "track_velocity", "slope_sigma", "slope_end_sigma", "mean_slope_gain",
-           "PositionVelocity", "velocity_from_positions", "span_for_speed"]
+__all__ = ["PositionVelocity", "mean_slope_gain", "slope", "slope_end_sigma", "slope_sigma",
+           "span_for_speed", "track_velocity", "velocity_from_positions"]
 
 #: Spans tried for a track velocity, shortest first [s].
 SPANS_S = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0)
