@@ -24,6 +24,14 @@ their specific force less the acceleration the GNSS velocities show, the heading
 courses of a straight stretch (else the magnetometer, else the messages' orientation); the
 run starts there.
 
+GNSS positions only
+    A log without GNSS velocities (a NavSatFix without a twist, CSV position columns) gets
+    the positions' least-squares slope (:mod:`insproc.nav.gnss_track`) for the course, the
+    speed tests and the in-motion levelling's acceleration, over the shortest span whose
+    sigma is a third of ``alignment.track_min_speed`` (at most half
+    ``alignment.track_window``), each velocity's sigma from the position sigma; the course
+    sigma of a stretch counts their shared positions (:func:`_course_sigma`).
+
 Magnetic heading
     The samples of the stationary window are calibrated with ``mag.hard_iron`` and
     ``mag.soft_iron`` when they are configured, levelled with the roll and pitch, and tested
