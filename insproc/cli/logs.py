@@ -40,10 +40,10 @@ CONFIG_SUFFIXES = (".yaml", ".yml")
 def is_log(path: str) -> bool:
     """True when a command's positional argument is a log rather than a YAML config.
 
-    A message log (MCAP, ROS bag) is one; so is a file named as a CSV log (``.csv``,
-    ``.csv.gz``, ``.txt``, ``.tsv``, ``.dat``, any ``.gz``).  A ``.yaml`` or ``.yml`` file,
-    ``-`` and a path that does not exist are not (the config reader says what is wrong with
-    them).  Any other file is a log when it is gzip-compressed or when its first line that is
+    A message log (MCAP, ROS bag, also one named so that does not open) is one; so is a file
+    named as a CSV log (``.csv``, ``.csv.gz``, ``.txt``, ``.tsv``, ``.dat``, any ``.gz``).  A
+    ``.yaml`` or ``.yml`` file, ``-`` and a path that does not exist are not (the config
+    reader says what is wrong with them).  Any other file is a log when it is gzip-compressed or when its first line that is
     neither blank nor a ``#`` comment has no ``key:`` of a YAML mapping (a CSV header or a
     row of numbers).
     """
@@ -52,11 +52,9 @@ def is_log(path: str) -> bool:
     from insproc.io.mcap_input import is_mcap
 
     name = str(path)
-    if name == "-" or not os.path.exists(name):
-        return False
     if is_mcap(name):
         return True
-    if os.path.isdir(name):
+    if name == "-" or not os.path.exists(name) or os.path.isdir(name):
         return False
     lower = name.lower()
     if lower.endswith(CONFIG_SUFFIXES):
@@ -72,7 +70,10 @@ def is_log(path: str) -> bool:
         return True
     import re
 
-    for raw in head.splitlines()[:-1] or head.splitlines():
+    lines = head.splitlines()
+    if len(head) == 65536 and len(lines) > 1:
+        lines = lines[:-1]                      # the last line read may be cut short
+    for raw in lines:
         line = raw.decode("utf-8", "replace").strip()
         if not line or line.startswith(("#", "---", "%")):
             continue

@@ -184,10 +184,15 @@ def test_gnss_fixes_far_apart_left_out_alone(sim, tmp_path):
     assert record["input"]["sensors"]["gnss"]["used_samples"] == n - 2
 
 
-@pytest.mark.parametrize("command", ["run", "ahrs", "pdr", "allan", "check", "align"])
+@pytest.mark.parametrize("command", ["run", "ahrs", "pdr", "allan", "check", "align", "magcal"])
 def test_every_command_takes_a_csv_log_as_its_argument(command, sim, tmp_path):
     """`insproc allan static.csv -o spec.yaml` (the README's usage): a CSV log given as the
-    positional argument is the IMU log, not a config, for every command that takes a log."""
+    positional argument is the IMU log (magcal's: the magnetometer log), not a config, for
+    every command that takes a log."""
+    if command == "magcal":             # read as the log; a body-worn walk is no calibration
+        r = invoke("magcal", sim["mag"], "-o", tmp_path / "cal.yaml", "--intensity", "49")
+        assert r.exit_code == 2 and f"{sim['mag']}: the samples do not lie" in r.output, r.output
+        return
     args = {"run": ["-o", tmp_path / "o", "--no-plots", "--no-smooth", "--gnss", sim["gnss"]],
             "ahrs": ["-o", tmp_path / "o", "--no-plots"], "pdr": ["-o", tmp_path / "o"],
             "allan": ["-o", tmp_path / "spec.yaml"], "check": [],

@@ -77,8 +77,8 @@ def ahrs_command(ctx: click.Context, config: str | None, output_dir: str, method
     gyros in between (Groves 2015 sec. V.C-D); attitude.csv goes to OUTPUT_DIR.
 
     CONFIG is a YAML run config (imu/mag sections, column maps, calibration, and an optional
-    ahrs: section; see insproc.pipeline.ahrs), or the log itself (MCAP, ROS 1 bag, ROS 2 bag
-    folder or .db3); every input can also be given on the command line.  The logs are read
+    ahrs: section; see insproc.pipeline.ahrs), or the log itself (a CSV IMU log, MCAP, ROS 1
+    bag, ROS 2 bag folder or .db3); every input can also be given on the command line.  The logs are read
     and checked as `insproc run` reads them: records with NaN, repeated or backward times and
     unreadable lines are left out and said on stderr (one line per kind with the file and
     line), exit status 1.  An estimated bias far beyond the IMU's grade, and a complementary

@@ -25,7 +25,7 @@ def align_command(ctx: click.Context, config: str | None, output_dir: str, overw
     roll and pitch still go to alignment.json, yaw is null with what each method lacked, one
     line goes to stderr and the exit status is 1.
 
-    CONFIG is a run config or the log itself (MCAP, ROS bag).  The logs are read and checked
+    CONFIG is a run config or the log itself (a CSV IMU log, MCAP, ROS bag).  The logs are read and checked
     as `insproc run` reads them; what the checks leave out is said on stderr, one line per
     kind, and the exit status is then 1.
     """

@@ -35,7 +35,7 @@ def allan_command(ctx: click.Context, config: str | None, output: str, plot: str
     white noise, bias random walk and a Gauss-Markov bias instability, written as an IMU spec
     (white noise plus, per triad, the in-run bias term that dominates; all terms in --json).
 
-    CONFIG is a run config or the log itself (MCAP, ROS bag).  The log is read and checked as
+    CONFIG is a run config or the log itself (a CSV IMU log, MCAP, ROS bag).  The log is read and checked as
     `insproc run` reads it; what the checks leave out is said on stderr, one line per kind,
     and the exit status is then 1."""
     from pathlib import Path

@@ -27,7 +27,7 @@ def check_command(ctx: click.Context, config: str | None, as_json: bool, all_eve
     repeated records, NaN, time-stamp gaps, duplicates, time going backwards, rate changes,
     GNSS jumps and outliers, fix-quality drops, magnetometer field magnitudes beyond the
     World Magnetic Model's, and incomplete or malformed lines.  CONFIG and the options are
-    those of `insproc run` (CONFIG may be the log itself: MCAP, ROS bag).  What a run would
+    those of `insproc run` (CONFIG may be the log itself: a CSV IMU log, MCAP, ROS bag).  What a run would
     leave out or bridge is also said on stderr as the run says it (one line per kind, with
     the file and line).  Exit status: 0 clean (at most notes), 1 warnings or errors found,
     2 unusable input.

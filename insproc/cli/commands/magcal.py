@@ -24,9 +24,9 @@ def magcal_command(ctx: click.Context, config: str | None, output: str, intensit
                    as_json: bool, **params) -> None:
     """Fit the magnetometer's hard iron and soft iron to a log turned through many attitudes.
 
-    CONFIG is a run config or the log itself (MCAP, ROS bag: its magnetometer messages).  The
-    logs are read and checked as `insproc run` reads them; what the checks leave out is said
-    on stderr, one line per kind, and the exit status is then 1."""
+    CONFIG is a run config or the log itself (a CSV magnetometer log; MCAP, ROS bag: its
+    magnetometer messages).  The logs are read and checked as `insproc run` reads them; what
+    the checks leave out is said on stderr, one line per kind, and the exit status is then 1."""
     from pathlib import Path
 
     import numpy as np

@@ -30,7 +30,7 @@ def pdr_command(ctx: click.Context, config: str | None, output_dir: str, step_mo
     """Count steps, size them, head them: a 2-D track from a body-worn IMU.
 
     CONFIG is a YAML run config (imu/gnss/mag files, init.*, pdr.*, zupt.* of the rest
-    detector; see `insproc config show`), or the log itself (MCAP, ROS bag); every input can
+    detector; see `insproc config show`), or the log itself (a CSV IMU log, MCAP, ROS bag); every input can
     also be given on the command line.  Writes OUTPUT_DIR/steps.csv (one row per step),
     track.csv (pdr.track_rate) and pdr.json (model coefficients, calibration, counts).
     The logs are read and checked as `insproc run` reads them: records left out (NaN,

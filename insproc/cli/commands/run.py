@@ -52,8 +52,8 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
                 **params) -> None:
     """Process a log: align, filter, smooth; the trajectory goes to OUTPUT_DIR/trajectory.csv.
 
-    CONFIG is a YAML run config (see `insproc config show`); every input can also be given,
-    or overridden, on the command line.
+    CONFIG is a YAML run config (see `insproc config show`) or the log itself (a CSV IMU log,
+    MCAP, ROS bag); every input can also be given, or overridden, on the command line.
 
     Records the input checks leave out or bridge (NaN, repeated or backward time stamps,
     unreadable lines, gaps) are said on stderr, one line per kind with the file, the first
