@@ -703,7 +703,7 @@ def fit_step_model(steps: Steps, gnss_time, v_ea_n, *, sigma_v: float = 0.1,
         What the velocities are projected onto (:func:`gnss_window_distances`).
     end_sigma : float, optional
         For velocities that are the positions' slope: the 1-sigma of the smoothed position
-        at each window end [m] (:func:`insproc.nav.gnss_track.slope_end_sigma`); their sum
+        at each window end [m] (:func:`insproc.sensors.gnss_track.slope_end_sigma`); their sum
         over a window is the difference of the two, variance ``2 end_sigma^2``, in place of
         the white-noise ``sigma_v^2 T_w dt_g``.
     velocity_span, max_turn : float, optional

@@ -26,7 +26,7 @@ run starts there.
 
 GNSS positions only
     A log without GNSS velocities (a NavSatFix without a twist, CSV position columns) gets
-    the positions' least-squares slope (:mod:`insproc.nav.gnss_track`) for the course, the
+    the positions' least-squares slope (:mod:`insproc.sensors.gnss_track`) for the course, the
     speed tests and the in-motion levelling's acceleration, over the shortest span whose
     sigma is a third of ``alignment.track_min_speed`` (at most half
     ``alignment.track_window``), each velocity's sigma from the position sigma; the course
@@ -570,14 +570,14 @@ def _course_sigma(gnss: GnssData, track: _Track, residuals: np.ndarray) -> tuple
     east, the horizontal sigma over sqrt(2)) over the speed.  Velocities from the positions'
     slope over ``track.velocity_span`` share positions: their mean over the stretch is
     about the difference of the smoothed positions at its ends
-    (:func:`insproc.nav.gnss_track.mean_slope_gain`), and both the predicted noise and the
+    (:func:`insproc.sensors.gnss_track.mean_slope_gain`), and both the predicted noise and the
     residuals' spread (noise alone: the window averages the gait's sway out) average down
     by that gain rather than over independent epochs."""
     n = track.idx.size
     span = float(gnss.time[track.idx[-1]] - gnss.time[track.idx[0]])
     across = _velocity_sigma(gnss, track.idx) / np.sqrt(2.0) / track.speed
     if track.velocity_span > 0.0:
-        from insproc.nav.gnss_track import mean_slope_gain
+        from insproc.sensors.gnss_track import mean_slope_gain
 
         dt = float(np.median(np.diff(gnss.time))) if len(gnss) > 1 else 1.0
         gain = mean_slope_gain(max(1, round(0.5 * track.velocity_span / dt)),
@@ -886,12 +886,12 @@ def _track_velocities(gnss: GnssData | None,
     """The GNSS log with velocities for the course and the in-motion levelling.
 
     A log with positions only (a NavSatFix without a twist, CSV position columns) gets the
-    positions' least-squares slope (:func:`insproc.nav.gnss_track.velocity_from_positions`)
+    positions' least-squares slope (:func:`insproc.sensors.gnss_track.velocity_from_positions`)
     over the shortest span whose sigma is a third of ``alignment.track_min_speed`` or less
     (at most half ``alignment.track_window``), each with its sigma from the position sigma;
     the record's first note says so.  Returns (GNSS log, limits with the span, the note or
     "" when the log is used as it is)."""
-    from insproc.nav.gnss_track import span_for_speed, velocity_from_positions
+    from insproc.sensors.gnss_track import span_for_speed, velocity_from_positions
 
     if gnss is None or len(gnss) < 5:
         return gnss, lim, ""

@@ -34,8 +34,10 @@ WALKING_SPEED = 1.2
 #: a fitted heading offset with a larger 1-sigma (after its prior: no better than a
 #: magnetometer's 5 deg) is a finding [rad]
 OFFSET_SIGMA_LIMIT = np.radians(5.0)
-#: a fitted step-length model with a larger scale 1-sigma is a finding [-]
-SCALE_SIGMA_LIMIT = 0.03
+#: a fitted step-length model with a larger scale 1-sigma is a finding [-]: 5 %, where a PDR
+#: distance is expected within 2-5 % (a 200 s hand-held walk with 4 Hz phone GNSS fits to
+#: 2-3 %; 20 m fixes to 14 %)
+SCALE_SIGMA_LIMIT = 0.05
 #: largest turn of a step-length window with velocities from the positions' slope [rad]
 SLOPE_WINDOW_TURN = np.radians(15.0)
 
@@ -179,10 +181,10 @@ class _CalibrationVelocity:
 
 def _gnss_velocity(gnss: GnssData, window_s: float) -> _CalibrationVelocity:
     """GNSS NED velocities and their horizontal sigma; from the positions when the log has
-    none: their least-squares slope (:mod:`insproc.nav.gnss_track`) over the shortest span
+    none: their least-squares slope (:mod:`insproc.sensors.gnss_track`) over the shortest span
     whose sigma is a third of a walking speed (at most half ``pdr.calibration_window``),
     with the sigma of the position sigma."""
-    from insproc.nav.gnss_track import slope_end_sigma, span_for_speed, velocity_from_positions
+    from insproc.sensors.gnss_track import slope_end_sigma, span_for_speed, velocity_from_positions
 
     if gnss.v_ea_n is not None and np.any(np.all(np.isfinite(gnss.v_ea_n[:, :2]), axis=1)):
         s = 0.2

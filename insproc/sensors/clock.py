@@ -50,8 +50,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from insproc import earth
-from insproc.nav.gnss_track import slope as _slope
-from insproc.nav.gnss_track import track_velocity as _track_velocity
+from insproc.sensors.gnss_track import slope as _slope
+from insproc.sensors.gnss_track import track_velocity as _track_velocity
 from insproc.timeseries import moving_mean
 
 __all__ = [

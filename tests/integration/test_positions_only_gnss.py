@@ -1,6 +1,6 @@
 """GNSS with positions only (a NavSatFix without a twist, CSV position columns): the course,
 the speed and the acceleration for the alignment and the PDR calibration come from the
-positions' least-squares slope (insproc.nav.gnss_track), with sigmas from the position sigma.
+positions' least-squares slope (insproc.sensors.gnss_track), with sigmas from the position sigma.
 
 Acceptance: the walker (2 s at rest and walking start), the robot with wheel odometry and
 the texting walk (course forward, no magnetometer; phone GNSS 3 m and RTK 2 cm) align

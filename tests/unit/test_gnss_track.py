@@ -1,4 +1,4 @@
-"""Velocities from GNSS positions (insproc.nav.gnss_track): the slope and its sigmas against
+"""Velocities from GNSS positions (insproc.sensors.gnss_track): the slope and its sigmas against
 Monte-Carlo draws of white position noise on a straight track."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from insproc import earth
-from insproc.nav.gnss_track import (mean_slope_gain, slope, slope_end_sigma, slope_sigma,
+from insproc.sensors.gnss_track import (mean_slope_gain, slope, slope_end_sigma, slope_sigma,
                                     velocity_from_positions)
 from insproc.timeseries import GnssData
 
