@@ -349,15 +349,18 @@ def still_samples(config: RunConfig, imu: ImuData, settings: AhrsSettings) -> np
     return stationary_samples(config, imu, accel_threshold=accel, gyro_threshold=gyro)
 
 
-def _field_reference(config: RunConfig, have_position: bool) -> tuple[FieldReference, float, str]:
-    """The reference field, its declination sigma and a note of where it came from."""
+def _field_reference(config: RunConfig, have_position: bool,
+                     t_imu_s=None) -> tuple[FieldReference, float, str]:
+    """The reference field, its declination sigma and a note of where it came from; the date
+    of the WMM is ``time.date``, else that of the IMU time stamps when they are a wall clock
+    (:func:`insproc.pipeline.align.log_date`)."""
     from insproc import geomagnetic
-    from insproc.pipeline.align import DECLINATION_SIGMA_DEFAULT, declination_for
+    from insproc.pipeline.align import DECLINATION_SIGMA_DEFAULT, declination_for, log_date
 
-    date = config["time.date"]
+    date, _ = log_date(config, t_imu_s)
     if have_position and date is not None:
         L, lam, h = config.init.L_b, config.init.lambda_b, config.init.h_b
-        D, sigma_D, source, wmm = declination_for(config, L, lam, h)
+        D, sigma_D, source, wmm = declination_for(config, L, lam, h, t_imu_s)
         if wmm is None:
             wmm = geomagnetic.geomagnetic_field(L, lam, h, date)
         return (FieldReference(declination=D, intensity=wmm.intensity, inclination=wmm.inclination),
@@ -369,8 +372,11 @@ def _field_reference(config: RunConfig, have_position: bool) -> tuple[FieldRefer
                           hint="give init.position and time.date, or mag.declination_source: config")
     return (FieldReference(declination=float(config["mag.declination"])),
             float(DECLINATION_SIGMA_DEFAULT),
-            "declination from mag.declination (configured); intensity and inclination learned "
-            "from the initial window")
+            "declination from mag.declination ("
+            + ("configured" if isinstance((config.raw or {}).get("mag"), dict)
+               and "declination" in config.raw["mag"] or float(config["mag.declination"]) != 0.0
+               else "default 0, not configured")
+            + "); intensity and inclination learned from the initial window")
 
 
 def _output_every(imu: ImuData, rate: float | None) -> int:
@@ -426,7 +432,7 @@ def run_ahrs_log(config: RunConfig, options: dict[str, Any], imu: ImuData,
         notes.append("no magnetometer: the heading is carried by the gyros from "
                      + ("init.attitude" if config.init.euler is not None else "0"))
     have_position = config.init.has_position
-    field_ref, sigma_D, field_note = _field_reference(config, have_position)
+    field_ref, sigma_D, field_note = _field_reference(config, have_position, imu.time)
     if mag is not None and mag.direction_only:
         # unit vectors: the magnetic heading and the dip only; they are given the model's
         # intensity (or a nominal one) so that mag.sigma [T] weighs them; the intensity test

@@ -283,7 +283,8 @@ def run_pdr(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
         run_frequency=config["pdr.run_frequency"]), has_height=height is not None)
 
     start, start_from = _start_position(config, imu, gnss)
-    declination, _, dec_source, _ = declination_for(config, start[0], start[1], start[2])
+    declination, _, dec_source, _ = declination_for(config, start[0], start[1], start[2],
+                                                    imu.time)
     m_cal = None
     if mag is not None and len(mag):
         hard, soft = config["mag.hard_iron"], config["mag.soft_iron"]

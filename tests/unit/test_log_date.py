@@ -55,3 +55,18 @@ def test_the_default_declination_is_said_to_be_the_default():
     cfg = resolve_config({"mag": {"declination": "1.5 deg"}})
     D, _, source, _ = declination_for(cfg, L, LAM, H, np.array([0.0, 10.0]))
     assert D == pytest.approx(math.radians(1.5)) and source == "mag.declination (configured)"
+
+
+def test_ahrs_and_pdr_take_the_date_of_unix_stamps_too():
+    """`insproc ahrs` (its reference field) and `insproc pdr` (its declination) use the WMM
+    at the date of Unix IMU stamps, as the alignment does, not the default 0."""
+    from insproc.pipeline.ahrs import _field_reference
+
+    cfg = resolve_config({"init": {"position": [52.2, 0.12, 30.0]}})
+    t = T_UNIX + np.arange(0.0, 60.0, 0.01)
+    ref, _, note = _field_reference(cfg, True, t)
+    wmm = geomagnetic.geomagnetic_field(L, LAM, H, YEAR)
+    assert ref.declination == pytest.approx(wmm.declination, abs=math.radians(0.01))
+    assert abs(ref.declination) > math.radians(0.3) and "Unix" in note
+    ref0, _, note0 = _field_reference(cfg, True, np.arange(0.0, 60.0, 0.01))
+    assert ref0.declination == 0.0 and "default 0, not configured" in note0
