@@ -172,6 +172,12 @@ def _finding(sensor: str, channel: str, kind: str, detail: str, t0=None, t1=None
                           severity=severity, action="flagged", detail=detail, samples=samples)
 
 
+#: Said with a scaled GNSS sigma: an IMU clock offset against the GNSS (or a velocity
+#: latency) makes GNSS innovations that look like a sigma too small, growing with the motion.
+_CLOCK_HINT = ("; if the declared sigma is right, the IMU and GNSS clocks may be offset "
+               "(insproc inspect IMU --gnss GNSS, or imu.estimate_time_offset: true)")
+
+
 def check_declared_noise(noise_floor: Mapping | None = None,
                          adaptive: Mapping | None = None) -> list[IntegrityEvent]:
     """Warnings for what the forward filter did to the declared measurement noise: sigmas
@@ -208,7 +214,8 @@ def check_declared_noise(noise_floor: Mapping | None = None,
             severity="warning",
             detail=f"declared sigma too small in {s['scaled_windows']} of {s['windows']} "
                    f"windows ({s.get('scaled_s', 0.0):.0f} s): the adaptive noise scaled it by "
-                   f"up to {s.get('max_factor', 1.0):.1f}x (run.json stats.filter.adaptive)"))
+                   f"up to {s.get('max_factor', 1.0):.1f}x (run.json stats.filter.adaptive)"
+                   + (_CLOCK_HINT if name in ("gnss_pos", "gnss_vel") else "")))
     return out
 
 

@@ -167,3 +167,19 @@ def test_with_rtk_as_on_the_reported_walk(tmp_path, seed):
     est = imu_time_offset(imu.time - OFFSET_S, w_b, f_b, g.time, g.L_a, g.lambda_a, g.v_ea_n)
     assert est.offset is not None and est.confidence >= 0.8, est
     assert abs(est.offset - OFFSET_S) < min(TOL_S, 3.0 * est.sigma), est
+
+
+def test_an_offset_left_unestimated_is_said(walk):
+    """`insproc run` on the early log without imu.estimate_time_offset: the GNSS innovations
+    grow with the motion, the adaptive noise scales the GNSS sigma, and the warning names the
+    clock offset as a cause and the way to find it."""
+    truth = walk["truth"]
+    pos = f"{np.degrees(truth.L_b[0])},{np.degrees(truth.lambda_b[0])},{truth.h_b[0]}"
+    res = invoke(["run", "--imu", walk["root"] / "imu_early.csv", "--gnss",
+                  walk["root"] / "sim" / "gnss.csv", "--imu-grade", "consumer", "--platform",
+                  "pedestrian-body", "--init-pos", pos, "--no-smooth", "--no-plots", "-o",
+                  walk["root"] / "unestimated"])
+    assert res.exit_code in (0, 1), res.output
+    lines = [ln for ln in res.stderr.splitlines() if "sigma_scaled" in ln or "adaptive" in ln]
+    assert lines and any("clocks may be offset" in ln and "imu.estimate_time_offset" in ln
+                         for ln in lines), res.stderr
