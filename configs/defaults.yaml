@@ -249,6 +249,10 @@ nhc:
   # no constraint below this speed [m/s]
   min_speed: 0.5
 odometry:
+  # wheel odometry (CSV: time, vel_x [m/s] forward speed of the vehicle frame; optional vel_y, vel_z, sigma_vel_x/y/z [m/s], rate_x/y/z [rad/s], FRD; as `insproc convert` writes it from a ROS log and `insproc simulate` writes it), or with odometry.format; overrides the odometry of an MCAP or bag
+  file: null
+  # column map for a foreign odometry CSV layout (columns, units: velocity, sigma_vel, gyro; axes: the odometry frame to FRD; time)
+  format: null
   # wheel-odometry velocity updates (the vehicle frame's forward speed at nhc.lever_arm); null: when the log has odometry
   enabled: null
   # odometry forward-speed sigma where the messages give none [m/s]

@@ -14,6 +14,7 @@ INPUT_OVERRIDES = (
     ("--imu", "imu.file", "IMU log (overrides imu.file)."),
     ("--gnss", "gnss.file", "GNSS solutions (overrides gnss.file)."),
     ("--mag", "mag.file", "Magnetometer log (overrides mag.file)."),
+    ("--odometry", "odometry.file", "Wheel odometry CSV (overrides odometry.file)."),
     ("--imu-grade", "imu.grade", "IMU grade preset name (overrides imu.grade)."),
     ("--lever-arm", "gnss.lever_arm", "Antenna lever arm x,y,z [m], body FRD."),
     ("--init-pos", "init.position", "Initial lat,lon [deg],height [m]."),
@@ -24,7 +25,7 @@ INPUT_OVERRIDES = (
     ("--output-rate", "output.rate", "Trajectory output rate [Hz] (default: IMU rate)."),
     ("--platform", "platform", "Platform preset (configs/platforms): car, pedestrian-foot, ..."),
 )
-PATH_KEYS = {"imu.file", "gnss.file", "mag.file"}
+PATH_KEYS = {"imu.file", "gnss.file", "mag.file", "odometry.file"}
 
 
 def _param_name(option: str) -> str:

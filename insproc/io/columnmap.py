@@ -1,6 +1,7 @@
 """Column maps: how a foreign CSV layout maps onto the canonical fields of the data contract.
 
-A column map is part of a run's YAML config (``imu.format``, ``gnss.format``, ``mag.format``)::
+A column map is part of a run's YAML config (``imu.format``, ``gnss.format``, ``mag.format``,
+``odometry.format``)::
 
     imu:
       format:
@@ -31,6 +32,8 @@ units
     units they default to: ``time`` s, ``gyro`` rad/s, ``accel`` m/s^2, ``dtheta`` rad,
     ``dvel`` m/s, ``mag`` uT, ``position`` deg (lat, lon), ``height`` m, ``velocity`` m/s,
     ``sigma`` m, ``sigma_vel`` m/s, ``temp`` degC.  A field key (``gyro_z``) overrides its group.
+    Odometry fields: ``vel_x/y/z`` are ``velocity``, ``sigma_vel_x/y/z`` ``sigma_vel`` and
+    ``rate_x/y/z`` ``gyro``.
 kind
     ``rate`` (gyro_*, accel_*) or ``increment`` (dtheta_*, dvel_*); default: from the columns.
 axes
@@ -41,8 +44,9 @@ axes
     orthonormal with determinant +1 to 1e-6); or ``{euler_deg: [roll, pitch, yaw]}``, meaning
     ``C_s_b = euler_to_dcm(radians(angles)).T``: the body axes are the sensor axes rotated by
     these angles, built as Groves' ``Euler_to_CTM`` builds ``C_n_b`` from Euler angles.  The
-    rotation applies to gyro, accel, dtheta, dvel and mag vectors only (GNSS velocities and
-    sigmas are already NED).
+    rotation applies to gyro, accel, dtheta, dvel and mag vectors and to the odometry's
+    velocity, rate and sigmas (the odometry frame to the vehicle's FRD); GNSS velocities and
+    sigmas are already NED.
 delimiter, comment, header, skip_rows, skip_last_rows
     Field separator (default ``,``); comment-line prefix (default none); whether the first
     non-comment line is a header (default true); data rows to drop at the start and end.
@@ -63,7 +67,7 @@ import numpy as np
 
 from insproc.attitude import euler_to_dcm, orthonormalize
 from insproc.errors import ConfigError, DataError
-from insproc.timeseries import GnssData, ImuData, MagData
+from insproc.timeseries import GnssData, ImuData, MagData, OdometryData
 from insproc.units import check_unit, parse_quantity, to_si
 
 __all__ = [
@@ -73,6 +77,7 @@ __all__ = [
     "IMU_FIELDS",
     "GNSS_FIELDS",
     "MAG_FIELDS",
+    "ODOMETRY_FIELDS",
     "FIELD_GROUP",
     "DEFAULT_UNITS",
     "parse_axes",
@@ -90,7 +95,10 @@ GNSS_FIELDS = (
     "num_sats", "fix",
 )
 MAG_FIELDS = ("time", "mag_x", "mag_y", "mag_z")
-ALL_FIELDS = tuple(dict.fromkeys(IMU_FIELDS + GNSS_FIELDS + MAG_FIELDS))
+#: wheel odometry: the vehicle frame's velocity, its 1-sigma and angular rate (vehicle FRD)
+ODOMETRY_FIELDS = ("time", "vel_x", "vel_y", "vel_z", "sigma_vel_x", "sigma_vel_y",
+                   "sigma_vel_z", "rate_x", "rate_y", "rate_z")
+ALL_FIELDS = tuple(dict.fromkeys(IMU_FIELDS + GNSS_FIELDS + MAG_FIELDS + ODOMETRY_FIELDS))
 
 #: canonical field -> unit group (fields without a group, num_sats and fix, have no unit)
 FIELD_GROUP: dict[str, str] = {"time": "time", "temp": "temp", "height": "height"}
@@ -103,6 +111,10 @@ for _c in "ned":
     FIELD_GROUP[f"sigma_{_c}"] = "sigma"
     FIELD_GROUP[f"vel_{_c}"] = "velocity"
     FIELD_GROUP[f"sigma_v{_c}"] = "sigma_vel"
+for _axis in "xyz":
+    FIELD_GROUP[f"vel_{_axis}"] = "velocity"
+    FIELD_GROUP[f"sigma_vel_{_axis}"] = "sigma_vel"
+    FIELD_GROUP[f"rate_{_axis}"] = "gyro"
 
 #: unit group -> unit of the canonical file layout (data contract)
 DEFAULT_UNITS: dict[str, str] = {
@@ -649,6 +661,39 @@ class ColumnMap:
     def build_mag(self, si: Mapping[str, np.ndarray], source: str | None = None) -> MagData:
         """MagData from SI columns (output of :meth:`convert`), rotated into b."""
         return MagData(time=si["time"], m_b=self._vector(si, "mag"), source=source)
+
+    def build_odometry(self, si: Mapping[str, np.ndarray],
+                       source: str | None = None) -> OdometryData:
+        """OdometryData from SI columns (output of :meth:`convert`), rotated into the vehicle
+        frame: ``v_b = C_s_b v_s``, the rate alike, the sigmas as the square roots of the
+        diagonal of ``C_s_b diag(sigma_s^2) C_s_b^T`` (exact for axes that swap and flip).
+        Absent components (``vel_y``, ``vel_z``, a sigma) are NaN (a general rotation, not a
+        swap-and-flip, then makes every component NaN); a rate or sigma group with no column
+        at all is None."""
+        n = si["time"].size
+
+        def group(prefix: str) -> np.ndarray | None:
+            if not any(f"{prefix}{a}" in si for a in "xyz"):
+                return None
+            return np.column_stack([si.get(f"{prefix}{a}", np.full(n, np.nan)) for a in "xyz"])
+
+        v_s = group("vel_")
+        v_b = self.sensor_to_body(v_s if v_s is not None else np.full((n, 3), np.nan))
+        rate = group("rate_")
+        sigma = group("sigma_vel_")
+        return OdometryData(
+            time=si["time"], v_b=v_b,
+            sigma_v_b=None if sigma is None else self.odometry_sigma_to_body(sigma),
+            omega_b=None if rate is None else self.sensor_to_body(rate), source=source)
+
+    def odometry_sigma_to_body(self, sigma_s: np.ndarray) -> np.ndarray:
+        """1-sigma per axis resolved in the body: ``sqrt(diag(C_s_b diag(s^2) C_s_b^T))``."""
+        sigma_s = np.asarray(sigma_s, dtype=np.float64)
+        perm = _signed_permutation(self.C_s_b)
+        if perm is not None:
+            return sigma_s[:, perm[0]].copy()
+        with np.errstate(over="ignore", invalid="ignore"):
+            return np.sqrt(sigma_s**2 @ (self.C_s_b**2).T)
 
     def to_imu(self, raw: Mapping[str, np.ndarray], source: str | None = None) -> ImuData:
         """ImuData (SI, FRD) from raw columns in file units and sensor axes."""

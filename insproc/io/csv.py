@@ -63,9 +63,10 @@ from insproc.io.columnmap import (
     IMU_INCREMENT_FIELDS,
     IMU_RATE_FIELDS,
     MAG_FIELDS,
+    ODOMETRY_FIELDS,
     ColumnMap,
 )
-from insproc.timeseries import GnssData, ImuData, MagData, Trajectory
+from insproc.timeseries import GnssData, ImuData, MagData, OdometryData, Trajectory
 from insproc.units import from_si, to_si
 
 __all__ = [
@@ -76,11 +77,13 @@ __all__ = [
     "read_imu",
     "read_gnss",
     "read_mag",
+    "read_odometry",
     "read_trajectory",
     "record_lines",
     "write_imu",
     "write_gnss",
     "write_mag",
+    "write_odometry",
     "write_trajectory",
     "write_table",
 ]
@@ -777,7 +780,8 @@ def _parse(
 
 
 _RECORD_FIELDS = {"imu": (IMU_FIELDS, "imu.format", "IMU"), "gnss": (GNSS_FIELDS, "gnss.format", "GNSS"),
-                  "mag": (MAG_FIELDS, "mag.format", "magnetometer")}
+                  "mag": (MAG_FIELDS, "mag.format", "magnetometer"),
+                  "odometry": (ODOMETRY_FIELDS, "odometry.format", "odometry")}
 
 
 def record_lines(path: Any, column_map: ColumnMap | Mapping[str, Any] | None, kind: str,
@@ -789,7 +793,7 @@ def record_lines(path: Any, column_map: ColumnMap | Mapping[str, Any] | None, ki
     Parameters
     ----------
     path, column_map : as for :func:`read_imu` / :func:`read_gnss` / :func:`read_mag`
-    kind : {"imu", "gnss", "mag"}
+    kind : {"imu", "gnss", "mag", "odometry"}
     unread : mapping, optional
         Line -> how many lines from it the reader could not read (its ``malformed_line`` and
         ``incomplete_line`` events): those are not records either.
@@ -931,6 +935,47 @@ def read_mag(
     fields = [_resolve(table, n, True) for n in MAG_FIELDS]
     _, si = _parse(table, fields, table.cm.convert, table.cm.unit_for)  # type: ignore[arg-type]
     return table.cm.build_mag(si, table.source)
+
+
+def odometry_fields(table: _Table) -> list[_Field]:
+    """The odometry columns of a table: time and ``vel_x`` required; ``vel_y``, ``vel_z``,
+    each sigma and the rate group optional (one by one: a wheel-speed log has none)."""
+    fields = [_resolve(table, "time", True), _resolve(table, "vel_x", True)]
+    for name in ODOMETRY_FIELDS[2:]:
+        f = _resolve(table, name, False)
+        if f is not None:
+            fields.append(f)
+    return fields  # type: ignore[return-value]
+
+
+def read_odometry(
+    path: str | os.PathLike[str], column_map: ColumnMap | Mapping[str, Any] | None = None, *,
+    max_bytes: int = MAX_DECOMPRESSED_BYTES,
+) -> OdometryData:
+    """Read wheel odometry: the vehicle frame's velocity (``odometry.csv``).
+
+    Parameters
+    ----------
+    path : str or path-like
+        CSV file (plain or gzip), or ``"-"`` for standard input.
+    column_map : ColumnMap or mapping, optional
+        Layout of a foreign file (``odometry.format``); default: the canonical layout, the
+        one ``insproc convert`` writes from a ROS log: time [s], vel_x [m/s] (forward speed);
+        optional vel_y, vel_z [m/s], sigma_vel_x/y/z [m/s], rate_x/y/z [rad/s] (vehicle FRD;
+        empty optional cells are NaN).
+    max_bytes : int
+        Cap on the (decompressed) size [bytes].
+
+    Returns
+    -------
+    OdometryData
+        ``v_b`` with NaN where a component is absent, ``sigma_v_b`` and ``omega_b`` None
+        when the file has none of their columns.
+    """
+    table = _prepare(path, column_map, "odometry.format", ODOMETRY_FIELDS, "odometry", max_bytes)
+    fields = odometry_fields(table)
+    _, si = _parse(table, fields, table.cm.convert, table.cm.unit_for)
+    return table.cm.build_odometry(si, table.source)
 
 
 def _trajectory_convert(raw: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -1091,6 +1136,22 @@ def write_gnss(gnss: GnssData, path: str | os.PathLike[str]) -> None:
 def write_mag(mag: MagData, path: str | os.PathLike[str]) -> None:
     """Write magnetometer samples in the canonical layout (mag_x/y/z in uT)."""
     _write(path, {"time": mag.time, **_xyz("mag_", mag.m_b, unit="uT")})
+
+
+def odometry_columns(odometry: OdometryData) -> dict[str, Any]:
+    """The canonical odometry columns (:func:`read_odometry`): time, vel_x/y/z, and
+    sigma_vel_x/y/z and rate_x/y/z when present (SI, vehicle FRD)."""
+    columns: dict[str, Any] = {"time": odometry.time, **_xyz("vel_", odometry.v_b)}
+    if odometry.sigma_v_b is not None:
+        columns.update(_xyz("sigma_vel_", odometry.sigma_v_b))
+    if odometry.omega_b is not None:
+        columns.update(_xyz("rate_", odometry.omega_b))
+    return columns
+
+
+def write_odometry(odometry: OdometryData, path: str | os.PathLike[str]) -> None:
+    """Write wheel odometry in the canonical layout (:func:`odometry_columns`)."""
+    _write(path, odometry_columns(odometry))
 
 
 def load_engine() -> None:

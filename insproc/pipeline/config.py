@@ -191,6 +191,8 @@ OPTIONS: tuple[Option, ...] = (
     Option("nhc.yaw_rate_threshold", 2.865, "skip the lateral constraint above this yaw rate [deg/s] (tyres slip in turns)", "quantity", unit="deg/s", minimum=0.0),
     Option("nhc.turn_sigma", None, "instead of skipping the lateral constraint in turns, raise its sigma by this much per m/s^2 of lateral acceleration [s]", "quantity", unit="s", minimum=0.0),
     Option("nhc.min_speed", 0.5, "no constraint below this speed [m/s]", "quantity", unit="m/s", minimum=0.0),
+    Option("odometry.file", None, "wheel odometry (CSV: time, vel_x [m/s] forward speed of the vehicle frame; optional vel_y, vel_z, sigma_vel_x/y/z [m/s], rate_x/y/z [rad/s], FRD; as `insproc convert` writes it from a ROS log and `insproc simulate` writes it), or with odometry.format; overrides the odometry of an MCAP or bag", "path"),
+    Option("odometry.format", None, "column map for a foreign odometry CSV layout (columns, units: velocity, sigma_vel, gyro; axes: the odometry frame to FRD; time)", "format"),
     Option("odometry.enabled", None, "wheel-odometry velocity updates (the vehicle frame's forward speed at nhc.lever_arm); null: when the log has odometry", "bool"),
     Option("odometry.sigma", 0.05, "odometry forward-speed sigma where the messages give none [m/s]", "quantity", unit="m/s", minimum=0.0, exclusive_minimum=True),
     Option("odometry.sigma_scale", 1.0, "factor on the odometry messages' own sigmas (wheel-odometry covariances are often optimistic)", "quantity", unit="1", minimum=0.0, exclusive_minimum=True),

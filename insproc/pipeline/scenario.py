@@ -14,6 +14,7 @@ are errors that name the key path and the nearest valid key.  See ``configs/scen
     imu: {rate: 200 Hz, kind: increment, grade: tactical}
     gnss: {rate: 1 Hz, lever_arm: [0.5, 0, -1], sigma: 0.02 m, outages: [[300, 360]]}
     mag: {rate: 10 Hz, declination: 2 deg, inclination: 66 deg, intensity: 48 uT}
+    odometry: {rate: 10 Hz, sigma: 0.05 m/s, scale_factor: 0}   # wheel speed (odometry.csv)
     segments:
       - stationary: {duration: 60 s}
       - accelerate: {speed: 15 m/s, acceleration: 1.5 m/s^2}
@@ -48,10 +49,10 @@ import numpy as np
 from insproc.errors import ConfigError
 from insproc.sensors.gait import MOUNTS, GaitSpec, StepTruth
 from insproc.sensors.simulate import (
-    PLATFORMS, SEGMENT_TYPES, AttitudeModel, GnssSimSpec, MagSimSpec, Segment, build_gait_profile,
-    build_profile, simulate_gnss, simulate_imu, simulate_mag,
+    PLATFORMS, SEGMENT_TYPES, AttitudeModel, GnssSimSpec, MagSimSpec, OdometrySimSpec, Segment,
+    build_gait_profile, build_profile, simulate_gnss, simulate_imu, simulate_mag, simulate_odometry,
 )
-from insproc.timeseries import GnssData, ImuData, MagData, Trajectory
+from insproc.timeseries import GnssData, ImuData, MagData, OdometryData, Trajectory
 from insproc.units import DEG, parse_quantity, parse_vector
 
 __all__ = ["Scenario", "resolve_scenario", "run_scenario", "SimulationResult"]
@@ -80,6 +81,7 @@ class Scenario:
     mag: MagSimSpec | None
     gait: GaitSpec | None = None
     raw: dict = field(default_factory=dict, compare=False)
+    odometry: OdometrySimSpec | None = None
 
 
 @dataclass
@@ -93,6 +95,7 @@ class SimulationResult:
     mag: MagData | None
     record: dict
     steps: StepTruth | None = None
+    odometry: OdometryData | None = None
 
 
 def _nearest(key: str, options) -> str | None:
@@ -208,7 +211,7 @@ def _segment(item: Any, i: int) -> Segment:
 
 
 TOP_KEYS = ("name", "seed", "start", "platform", "attitude_model", "gait", "imu", "gnss", "mag",
-            "segments")
+            "odometry", "segments")
 
 
 def _gait(data: Any, platform: str) -> GaitSpec | None:
@@ -348,6 +351,14 @@ def resolve_scenario(data: dict) -> Scenario:
             noise=_q(m, "noise", "mag", "uT", 0.1, nonneg=True),
             anomalies=tuple(anomalies),
         )
+    odometry = None
+    if data.get("odometry") is not None:
+        o = _check_keys(data["odometry"], ("rate", "sigma", "scale_factor"), "odometry")
+        odometry = OdometrySimSpec(
+            rate=_q(o, "rate", "odometry", "Hz", 10.0, positive=True),
+            sigma=_q(o, "sigma", "odometry", "m/s", 0.05, nonneg=True),
+            scale_factor=_q(o, "scale_factor", "odometry", "1", 0.0),
+        )
     gait = _gait(data.get("gait"), platform)
     segs = data.get("segments")
     if not isinstance(segs, list) or not segs:
@@ -362,7 +373,7 @@ def resolve_scenario(data: dict) -> Scenario:
         segments=segments, attitude=attitude,
         imu_rate=_q(imu, "rate", "imu", "Hz", 100.0, positive=True),
         imu_kind=kind, imu_errors=errors, gnss=gnss, gnss_outlier_count=count,
-        gnss_outlier_magnitude=magnitude, mag=mag, gait=gait, raw=data,
+        gnss_outlier_magnitude=magnitude, mag=mag, gait=gait, raw=data, odometry=odometry,
     )
     try:
         if gait is not None:
@@ -385,7 +396,7 @@ def run_scenario(
     load_errors: Callable[[dict], Any] | None = None,
     on_progress: Callable[[int, int], None] | None = None,
 ) -> SimulationResult:
-    """Simulate a scenario: truth, IMU (with errors), GNSS and magnetometer.
+    """Simulate a scenario: truth, IMU (with errors), GNSS, magnetometer and wheel odometry.
 
     Parameters
     ----------
@@ -449,4 +460,10 @@ def run_scenario(
     mag = None
     if scen.mag is not None:
         mag, record["mag"] = simulate_mag(truth, scen.mag, rng_mag)
-    return SimulationResult(truth=truth, imu=imu, gnss=gnss, mag=mag, record=record, steps=steps)
+    odometry = None
+    if scen.odometry is not None:       # its own stream, after the others: theirs unchanged
+        rng_odo, = rng.spawn(1)
+        odometry, record["odometry"] = simulate_odometry(truth, scen.odometry, rng_odo,
+                                                         scen.attitude.mounting)
+    return SimulationResult(truth=truth, imu=imu, gnss=gnss, mag=mag, record=record, steps=steps,
+                            odometry=odometry)

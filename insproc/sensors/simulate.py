@@ -23,7 +23,9 @@ Gravity is the WGS84 normal gravity of eq. 43, the model of the NED mechanizatio
 GNSS antenna positions and velocities are the truth moved through the lever arm (Groves book
 eqs. 14.115-14.116), with noise, outages and outliers; the magnetometer sees a constant
 Earth field (declination, inclination, intensity) through the attitude, with hard- and
-soft-iron errors, noise and anomalies.  Randomness comes only from a Generator passed in.
+soft-iron errors, noise and anomalies; the wheel odometry reads the vehicle frame's forward
+speed, with a scale-factor error and white noise.  Randomness comes only from a Generator
+passed in.
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from insproc import earth
 from insproc.attitude import euler_to_dcm
 from insproc.sensors.gait import DEFAULT_GAITS, DEFAULT_STAIR_HEIGHT, GaitBuilder, GaitProfile, GaitSpec
 from insproc.sensors.motion import MotionProfile
-from insproc.timeseries import GnssData, ImuData, MagData, Trajectory
+from insproc.timeseries import GnssData, ImuData, MagData, OdometryData, Trajectory
 
 __all__ = [
     "AttitudeModel",
@@ -48,6 +50,8 @@ __all__ = [
     "simulate_imu",
     "simulate_gnss",
     "simulate_mag",
+    "simulate_odometry",
+    "OdometrySimSpec",
     "GnssSimSpec",
     "MagSimSpec",
     "SEGMENT_TYPES",
@@ -679,3 +683,42 @@ def simulate_mag(truth: Trajectory, spec: MagSimSpec, rng: np.random.Generator) 
     record = {"field_ned_T": [float(x) for x in m_n],
               "anomalies": [[float(a), float(b), [float(x) for x in e]] for a, b, e in spec.anomalies]}
     return MagData(time=t, m_b=m_b), record
+
+
+@dataclass(frozen=True)
+class OdometrySimSpec:
+    """Wheel-odometry simulation settings (SI).
+
+    rate : [Hz]; sigma : 1-sigma white noise of the forward speed [m/s]
+    scale_factor : odometer scale-factor error k [-]: the odometry reads (1 + k) times the
+        speed (the ``odometry.scale_factor`` of a run)
+    """
+
+    rate: float = 10.0
+    sigma: float = 0.05
+    scale_factor: float = 0.0
+
+
+def simulate_odometry(truth: Trajectory, spec: OdometrySimSpec, rng: np.random.Generator,
+                      mounting: tuple[float, float, float] = (0.0, 0.0, 0.0)
+                      ) -> tuple[OdometryData, dict]:
+    """Wheel odometry along the truth: the forward speed of the vehicle frame at the IMU.
+
+    ``v_x = (1 + k) x_v . v_eb_n + w``, with ``x_v`` the vehicle's forward axis in n
+    (``C_v_n = C_b_n C_v_b``, ``C_v_b`` from the IMU ``mounting`` roll, pitch, yaw [rad], as
+    :func:`simulate_imu` builds it), ``k`` the scale-factor error and ``w ~ N(0, sigma^2)``;
+    ``vel_y``, ``vel_z`` are NaN (a wheel-speed source), ``sigma_vel_x`` is ``sigma``.
+    """
+    t0, t1 = truth.time[0], truth.time[-1]
+    n = int(np.floor((t1 - t0) * spec.rate + 1e-9)) + 1
+    t = t0 + np.arange(n) / spec.rate
+    _, _, _, v_n, C_b_n, _ = _interp_truth(truth, t)
+    C_v_b = euler_to_dcm(np.asarray(mounting, dtype=float)).T     # vehicle -> IMU body
+    v_v = np.einsum("ji,nkj,nk->ni", C_v_b, C_b_n, v_n)           # C_v_b^T C_b_n^T v_eb_n
+    speed = (1.0 + spec.scale_factor) * v_v[:, 0] + rng.normal(size=n) * spec.sigma
+    nan = np.full(n, np.nan)
+    odometry = OdometryData(time=t, v_b=np.column_stack([speed, nan, nan]),
+                            sigma_v_b=np.column_stack([np.full(n, spec.sigma), nan, nan]))
+    record = {"samples": int(n), "rate_hz": float(spec.rate), "sigma_m_s": float(spec.sigma),
+              "scale_factor": float(spec.scale_factor)}
+    return odometry, record

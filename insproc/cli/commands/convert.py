@@ -117,7 +117,7 @@ def _trajectory(path: str):
 
 def _mcap_to_csv(path: str, out: Path, config_path: str | None, overwrite: bool) -> list[str]:
     from insproc.errors import DataError
-    from insproc.io.csv import write_gnss, write_imu, write_mag, write_table
+    from insproc.io.csv import write_gnss, write_imu, write_mag, write_odometry, write_table
     from insproc.io.mcap_input import is_mcap_file
     from insproc.io.mcap_output import read_tables
 
@@ -155,14 +155,8 @@ def _mcap_to_csv(path: str, out: Path, config_path: str | None, overwrite: bool)
             targets.append((out / "mag_direction.csv", lambda p, c=cols: write_table(p, c)))
         elif log.mag is not None:
             targets.append((out / "mag.csv", lambda p: write_mag(log.mag, p)))
-        if log.odometry is not None:
-            o = log.odometry
-            cols = {"time": o.time, **{f"vel_{a}": o.v_b[:, i] for i, a in enumerate("xyz")}}
-            if o.sigma_v_b is not None:
-                cols.update({f"sigma_vel_{a}": o.sigma_v_b[:, i] for i, a in enumerate("xyz")})
-            if o.omega_b is not None:
-                cols.update({f"rate_{a}": o.omega_b[:, i] for i, a in enumerate("xyz")})
-            targets.append((out / "odometry.csv", lambda p, c=cols: write_table(p, c)))
+        if log.odometry is not None:     # read back by `insproc run --odometry`
+            targets.append((out / "odometry.csv", lambda p: write_odometry(log.odometry, p)))
         if not targets:
             raise DataError("no IMU, GNSS, magnetometer or odometry messages in the log",
                             source=path)

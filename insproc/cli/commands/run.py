@@ -73,7 +73,7 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
                                     readdress_key, require_imu, run_record, sha256_of)
     from insproc.cli.logs import log_argument
     from insproc.errors import ConfigError
-    from insproc.io.csv import (read_gnss, read_imu, read_mag, write_table,
+    from insproc.io.csv import (read_gnss, read_imu, read_mag, read_odometry, write_table,
                                 write_trajectory)
     from insproc.io.mcap_input import mcap_readers, message_drop_events
     from insproc.io.outputs import OutputDir
@@ -125,6 +125,9 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
         if cfg.gnss.file is not None else None
     mag = _read_or_repair(read_mag, "mag", cfg.mag, read_events, rows) \
         if cfg.mag.file is not None else None
+    odometry_in = _odometry_input(cfg)
+    if odometry_in.file is not None:        # a CSV replaces the odometry of a message log
+        odometry = _read_or_repair(read_odometry, "odometry", odometry_in, read_events, rows)
     if truth_path is not None:
         from insproc.io.reference import read_reference
 
@@ -134,7 +137,8 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     t_read = time.perf_counter() - t0
 
     inputs = {}
-    for name, section, data in (("imu", cfg.imu, imu), ("gnss", cfg.gnss, gnss), ("mag", cfg.mag, mag)):
+    for name, section, data in (("imu", cfg.imu, imu), ("gnss", cfg.gnss, gnss), ("mag", cfg.mag, mag),
+                                ("odometry", odometry_in, odometry)):
         if section.file is not None:
             inputs[name] = {"file": str(section.file), "sha256": sha256_of(section.file),
                             "samples": len(data)}
@@ -153,7 +157,8 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
                                  on_progress=on_progress, store=store if wanted else None)
                 except ConfigError as exc:      # a key the run found wrong: where it was set
                     raise readdress_key(exc, config, origin) from None
-            findings = _located(result, {"imu": imu, "gnss": gnss, "mag": mag}, rows)
+            findings = _located(result, {"imu": imu, "gnss": gnss, "mag": mag,
+                                         "odometry": odometry}, rows)
             if keep_store:
                 if result.integrity is not None:
                     store.meta["status"] = result.integrity["status_inputs"]
@@ -302,6 +307,13 @@ def _write_tables(tables: dict, staged: dict, write_trajectory, write_table) -> 
     return time.perf_counter() - t0
 
 
+def _odometry_input(cfg):
+    """The wheel-odometry CSV of the config (``odometry.file``, ``odometry.format``)."""
+    from insproc.pipeline.config import InputConfig
+
+    return InputConfig(cfg["odometry.file"], cfg["odometry.format"])
+
+
 def _read_or_repair(reader, name: str, section, events: list, rows: dict):
     """A log read by the strict reader; one it refuses for bad records (NaN, repeated or
     decreasing times, unreadable lines) is read again as it is, those records left out and
@@ -312,19 +324,21 @@ def _read_or_repair(reader, name: str, section, events: list, rows: dict):
     from insproc.io.mcap_input import is_mcap
     from insproc.io.rawcsv import (read_gnss_raw, read_imu_raw, read_mag_raw, repaired_gnss,
                                    repaired_imu, repaired_mag)
+    from insproc.io.rawodometry import read_odometry_raw, repaired_odometry
 
     try:
         data = reader(section.file, section.format)
     except DataError as first:
         if str(section.file) == "-":
             raise
-        repair = {"imu": repaired_imu, "gnss": repaired_gnss, "mag": repaired_mag}[name]
+        repair = {"imu": repaired_imu, "gnss": repaired_gnss, "mag": repaired_mag,
+                  "odometry": repaired_odometry}[name]
         try:
             data, found = repair(section.file, section.format)
         except DataError:
             raise first from None
-        raw = {"imu": read_imu_raw, "gnss": read_gnss_raw,
-               "mag": read_mag_raw}[name](section.file, section.format)
+        raw = {"imu": read_imu_raw, "gnss": read_gnss_raw, "mag": read_mag_raw,
+               "odometry": read_odometry_raw}[name](section.file, section.format)
         lines = _LogLines(section.file, section.format, name, raw.time, found)
         found, kept = lines.left_out(found, raw, data)
         events.extend(found)
@@ -389,7 +403,8 @@ class _LogLines:
 
         t = self.time
         values = np.column_stack([raw.gyro, raw.accel]) if self.name == "imu" else \
-            raw.m_b if self.name == "mag" else np.column_stack([raw.L_a, raw.lambda_a, raw.h_a])
+            raw.m_b if self.name == "mag" else raw.v_x[:, None] if self.name == "odometry" \
+            else np.column_stack([raw.L_a, raw.lambda_a, raw.h_a])
         finite = np.isfinite(t) & np.isfinite(values).all(axis=1)
         before = np.maximum.accumulate(np.r_[-np.inf, np.where(finite, t, -np.inf)[:-1]])
         masks = {"nan": ~finite,

@@ -1,4 +1,5 @@
-"""``insproc simulate``: a scenario -> imu.csv, gnss.csv, mag.csv, truth.csv, scenario.json
+"""``insproc simulate``: a scenario -> imu.csv, gnss.csv, mag.csv, odometry.csv, truth.csv,
+scenario.json
 (and steps_truth.csv for a walk with a gait; stance_truth.csv, the rests of a foot-mounted
 IMU)."""
 
@@ -28,7 +29,8 @@ def simulate_command(ctx: click.Context, scenario: str, output_dir: str, seed: i
     from insproc.cli.common import readdress, scenario_error_loader
     from insproc.errors import ConfigError
     from insproc.io.configfile import load_config_file
-    from insproc.io.csv import write_gnss, write_imu, write_mag, write_table, write_trajectory
+    from insproc.io.csv import (write_gnss, write_imu, write_mag, write_odometry, write_table,
+                                write_trajectory)
     from insproc.io.outputs import OutputDir
     from insproc.pipeline.scenario import resolve_scenario, run_scenario
 
@@ -44,6 +46,8 @@ def simulate_command(ctx: click.Context, scenario: str, output_dir: str, seed: i
         names.append("gnss.csv")
     if scen.mag is not None:
         names.append("mag.csv")
+    if scen.odometry is not None:
+        names.append("odometry.csv")
     if scen.gait is not None:
         names.append("steps_truth.csv")
         if scen.gait.mount == "foot":
@@ -61,6 +65,8 @@ def simulate_command(ctx: click.Context, scenario: str, output_dir: str, seed: i
             write_gnss(result.gnss, out.stage("gnss.csv"))
         if result.mag is not None:
             write_mag(result.mag, out.stage("mag.csv"))
+        if result.odometry is not None:
+            write_odometry(result.odometry, out.stage("odometry.csv"))
         if result.steps is not None:
             write_table(out.stage("steps_truth.csv"), result.steps.columns())
             if result.steps.stance is not None:
@@ -72,7 +78,8 @@ def simulate_command(ctx: click.Context, scenario: str, output_dir: str, seed: i
     summary = {"output_dir": str(out.root), "seed": result.record["seed"],
                "duration_s": result.truth.duration, "imu_samples": len(result.imu),
                "gnss_epochs": 0 if result.gnss is None else len(result.gnss),
-               "mag_samples": 0 if result.mag is None else len(result.mag)}
+               "mag_samples": 0 if result.mag is None else len(result.mag),
+               "odometry_samples": 0 if result.odometry is None else len(result.odometry)}
     if as_json:
         click.echo(json.dumps(summary))
     elif not quiet:
