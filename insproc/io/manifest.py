@@ -440,7 +440,7 @@ def _read_csv_manifest(path: Path, base_configs: tuple[str, ...]) -> list[LogSpe
 def _absolutise(data: dict, folder: Path) -> dict:
     """A copy of a config dict with its input paths made absolute against ``folder``."""
     out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
-    for section in ("imu", "gnss", "mag"):
+    for section in ("imu", "gnss", "mag", "odometry"):
         block = out.get(section)
         if isinstance(block, dict) and isinstance(block.get("file"), str) and block["file"] != "-":
             p = Path(block["file"]).expanduser()
