@@ -49,6 +49,15 @@ system model, sec. V, eqs. 67-93)
       along the nose, ``f_x = g sin(pitch)`` whatever the bank (a coordinated turn or a
       cornering car tilts the specific force across the nose only); with the magnetometer
       it keeps all three axes observed through a turn;
+    - gait-cycle levelling, while walking (``gait_windows``: from step event to step event,
+      whole gait cycles): a walker's velocity at the end of a cycle is the one at its start,
+      so the mean specific force over it resolved in n with the filter's attitude is
+      ``-g_n`` to within the velocity change over the window's length, whatever the hand,
+      the pocket or the trunk carrying the device did in between (the gyros carry the
+      attitude through the swing); its horizontal components over ``g`` measure the tilt
+      (:func:`_gait_model`).  Walking closes the manoeuvre gate almost always (the limb's
+      accelerations and rates), so without it a hand-held device's tilt is the gyros'
+      alone between rests;
     - magnetic heading (eqs. 62-63) computed with the filter's roll and pitch; to first
       order ``-delta psi_D + tan(I) (cos D delta psi_N + sin D delta psi_E)``: a tilt error
       about the magnetic north axis tips the vertical field into the horizontal
@@ -70,11 +79,17 @@ the normalised innovation squared of each update, and that of the running mean o
 normalised innovations (time constant ``level_window``).  A sustained acceleration barely
 changes ``|f|`` (0.3 m/s^2 ahead adds 0.005 m/s^2 while it tilts the specific force by
 1.8 deg); its innovations are small one by one but coherent, and the running mean catches
-them.  The complementary filter has a disagreement test instead.
+them.  The complementary filter has a disagreement test instead.  A gait-cycle window in
+which the heading turned by more than ``gait_max_turn`` is not used (the centripetal
+acceleration of a turn does not average out); the others take the innovation test, with the
+noise ``gait_sigma``.
 
 Magnetometer samples are rejected when the field magnitude or its dip (computed with the
 filter's attitude) differ from the reference field by more than ``mag_intensity_tolerance``
-/ ``mag_dip_tolerance`` (:func:`field_gate`), and by the innovation (or disagreement) test,
+/ ``mag_dip_tolerance`` (:func:`field_gate`; in the Kalman filter the dip tolerance is
+widened by 3 sigma of the filter's tilt about the magnetic east axis, since the dip is
+computed with that tilt: a tilt the gyros carried off would otherwise shut the magnetometer
+out for good, and with it the tilt correction it brings), and by the innovation (or disagreement) test,
 which also sees anomalies that leave magnitude and dip nearly unchanged (a horizontal
 field across the Earth's).  The reference field is the model's (World Magnetic Model, when
 the position and the date are known) or learned: measured over the initial window, then
@@ -198,6 +213,12 @@ class AhrsSettings:
     level_disagreement : float
         Complementary filter: largest difference of the levelling roll or pitch from the
         filter's [rad].
+    gait_sigma : float
+        Kalman filter: 1-sigma of the gait-cycle levelling per window and axis [rad] (the
+        walker's velocity change over the window, over g).
+    gait_max_turn : float
+        Gait-cycle levelling: windows in which the heading changed by more than this are
+        not used (a turn's centripetal acceleration does not average out) [rad].
     mag_sigma : float
         1-sigma of the magnetic heading [rad].
     mag_intensity_tolerance : float
@@ -265,6 +286,8 @@ class AhrsSettings:
     level_window: float = 2.0
     along_track: bool = True
     level_disagreement: float = math.radians(10.0)
+    gait_sigma: float = math.radians(1.0)
+    gait_max_turn: float = math.radians(10.0)
     mag_sigma: float = math.radians(2.0)
     mag_intensity_tolerance: float = 0.05
     mag_dip_tolerance: float = math.radians(3.0)
@@ -297,7 +320,8 @@ class AhrsSettings:
         for name in ("update_interval", "init_window", "level_sigma", "level_accel_threshold",
                      "level_rate_threshold", "level_window", "mag_sigma",
                      "mag_intensity_tolerance", "mag_dip_tolerance", "tau_level", "tau_heading",
-                     "tau_bias", "level_disagreement", "mag_disagreement",
+                     "tau_bias", "level_disagreement", "mag_disagreement", "gait_sigma",
+                     "gait_max_turn",
                      "bias_start_window", "bias_start_sigmas"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -639,6 +663,40 @@ def _track_model(C, f, g, z, H):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
+def _gait_model(f_n_sum, C_sum, t_w, g, z, H):  # pragma: no cover - compiled
+    """Gait-cycle levelling: the mean specific force over whole gait cycles, resolved in n.
+
+    A walker's velocity at the end of a stride is the one at its start, whatever the limb
+    carrying the device did in between (at a step event a swinging hand or thigh is at an
+    extreme, at rest relative to the trunk), so the mean of ``f_n = a_n - g_n`` over the
+    cycle (Groves 2015 eq. 58 in vector form, applied to the mean) is ``-g_n`` plus the
+    trunk's velocity change over the window's length.  With ``f_n`` resolved with the
+    filter's attitude ``C_b_n(est) = (I + [delta psi x]) C_b_n``, its horizontal components
+    over ``g`` are::
+
+        z_N = (f_D delta psi_E - f_E delta psi_D + (C_mean b_a)_N) / g
+        z_E = (f_N delta psi_D - f_D delta psi_N + (C_mean b_a)_E) / g
+
+    with ``f`` the mean and ``C_mean`` the mean attitude over the window (the accelerometer
+    biases rotate with the device).  ``f_n_sum`` and ``C_sum`` are the window's sums of
+    ``C_b_n f dt`` and ``C_b_n dt`` over ``t_w``.
+    """
+    fN = f_n_sum[0] / t_w
+    fE = f_n_sum[1] / t_w
+    fD = f_n_sum[2] / t_w
+    z[0] = fN / g
+    z[1] = fE / g
+    H[:, :] = 0.0
+    H[0, _PSI + 1] = fD / g
+    H[0, _PSI + 2] = -fE / g
+    H[1, _PSI + 0] = -fD / g
+    H[1, _PSI + 2] = fN / g
+    for c in range(3):
+        H[0, _BA + c] = C_sum[0, c] / (t_w * g)
+        H[1, _BA + c] = C_sum[1, c] / (t_w * g)
+
+
+@numba.njit(cache=True)
 def _mag_model(m_n, declination, inclination, z, H):  # pragma: no cover - compiled
     """Magnetic heading measurement: innovation ``z`` (1,) and its row ``H`` (1, 18).
 
@@ -766,7 +824,9 @@ _I_TAU_BIAS = 18
 _I_MAG_TILT = 19
 _I_WINDOW = 20
 _I_TRACK = 21
-_N_PARAMS = 22
+_I_GAIT_SIGMA = 22
+_I_GAIT_TURN = 23
+_N_PARAMS = 24
 
 # Counters written by the kernels.
 _C_LEVEL = 0        # + status - 1: used, gated, rejected
@@ -774,22 +834,31 @@ _C_MAG = 3          # + status - 1: used, field test, rejected
 _C_LEVEL_REACQ = 6
 _C_MAG_REACQ = 7
 _C_TRACK = 8        # + 0 used, + 1 rejected
-_N_COUNTS = 10
+_C_GAIT = 10        # + 0 used, + 1 turning, + 2 rejected
+_N_COUNTS = 13
 
 
 @numba.njit(cache=True)
-def _mag_field_test(C, m, prm, state):  # pragma: no cover - compiled
+def _mag_field_test(C, m, prm, state, P):  # pragma: no cover - compiled
     """Field magnitude and dip of the calibrated sample ``m`` (resolved in n with the
     filter's attitude) against the reference; writes ``m_n`` into ``state[0:3]`` and the
-    dip into ``state[3]``.  Returns True when the sample passes."""
+    dip into ``state[3]``.  Returns True when the sample passes.
+
+    The dip is computed with the filter's tilt, so its error holds the tilt error about the
+    magnetic east axis ``e = (-sin D, cos D, 0)``: the tolerance is widened by 3 sigma of it,
+    ``sqrt(tol^2 + 9 e^T P_psi e)`` (``P`` the attitude-error covariance; zeros: none), else
+    a tilt the gyros carried off through a manoeuvre shuts out the magnetometer for good."""
     mn0 = C[0, 0] * m[0] + C[0, 1] * m[1] + C[0, 2] * m[2]
     mn1 = C[1, 0] * m[0] + C[1, 1] * m[1] + C[1, 2] * m[2]
     mn2 = C[2, 0] * m[0] + C[2, 1] * m[1] + C[2, 2] * m[2]
     F = math.sqrt(mn0 * mn0 + mn1 * mn1 + mn2 * mn2)
     dip = math.atan2(mn2, math.hypot(mn0, mn1))
     state[0], state[1], state[2], state[3] = mn0, mn1, mn2, dip
+    sD, cD = math.sin(prm[_I_DECL]), math.cos(prm[_I_DECL])
+    var = sD * sD * P[0, 0] - 2.0 * sD * cD * P[0, 1] + cD * cD * P[1, 1]
+    tol = math.sqrt(prm[_I_DIP_TOL] ** 2 + 9.0 * max(var, 0.0))
     return (abs(F / prm[_I_F_REF] - 1.0) <= prm[_I_F_TOL]
-            and abs(dip - prm[_I_I_REF]) <= prm[_I_DIP_TOL])
+            and abs(dip - prm[_I_I_REF]) <= tol)
 
 
 @numba.njit(cache=True)
@@ -809,7 +878,8 @@ def _learn_field(prm, F, dip, dt):  # pragma: no cover - compiled
 
 @numba.njit(cache=True)
 def _kf_kernel(time, omega_ib_b, f_ib_b, mag_time, m_b, omega_ie_n, C_b_n0, b_g0, P0, q_psd,
-               prm, out_every, o_euler, o_sigma, o_level, o_mag, o_b_g, o_b_a, counts):  # pragma: no cover - compiled
+               prm, out_every, o_euler, o_sigma, o_level, o_mag, o_b_g, o_b_a, counts,
+               gait_t0, gait_t1):  # pragma: no cover - compiled
     """Error-state Kalman filter AHRS over the whole log (see the module docstring).
 
     Parameters
@@ -826,9 +896,22 @@ def _kf_kernel(time, omega_ib_b, f_ib_b, mag_time, m_b, omega_ie_n, C_b_n0, b_g0
     out_every : outputs at samples 0, out_every, 2 out_every, ...
     o_* : outputs (roll, pitch, yaw; their sigma; level and mag status; b_g; b_a)
     counts : (_N_COUNTS,) update counters
+    gait_t0, gait_t1 : (w,) start and end times of the gait-cycle windows [s], in time
+        order, not overlapping (:func:`_gait_model`)
     """
     n = time.shape[0]
     nm = mag_time.shape[0]
+    nw = gait_t0.shape[0]
+    wi = 0
+    w_open = False
+    fw_sum = np.zeros(3)
+    Cw_sum = np.zeros((3, 3))
+    tw = 0.0
+    turn_w = 0.0
+    fw_meas = np.zeros(3)               # the window just closed (the next may open at once)
+    Cw_meas = np.zeros((3, 3))
+    tw_meas = 0.0
+    turn_meas = 0.0
     C = C_b_n0.copy()
     P = P0.copy()
     b_g = b_g0.copy()
@@ -893,10 +976,37 @@ def _kf_kernel(time, omega_ib_b, f_ib_b, mag_time, m_b, omega_ie_n, C_b_n0, b_g0
             f_sum[i] += f_ib_b[k, i]
             w_sum[i] += w[i]
         n_sum += 1
+        do_gait = False
+        if w_open and k > 0:
+            dt = time[k] - time[k - 1]
+            for r in range(3):
+                fw_sum[r] += dt * (C[r, 0] * (f_ib_b[k, 0] - b_a[0]) + C[r, 1] * (f_ib_b[k, 1] - b_a[1])
+                                   + C[r, 2] * (f_ib_b[k, 2] - b_a[2]))
+                for c in range(3):
+                    Cw_sum[r, c] += C[r, c] * dt
+            turn_w += dt * (C[2, 0] * w[0] + C[2, 1] * w[1] + C[2, 2] * w[2])
+            tw += dt
+            if time[k] >= gait_t1[wi] - 1e-9:
+                do_gait = tw > 0.0
+                fw_meas[:] = fw_sum
+                Cw_meas[:, :] = Cw_sum
+                tw_meas = tw
+                turn_meas = turn_w
+                w_open = False
+                wi += 1
+        if not w_open:
+            while wi < nw and gait_t1[wi] <= time[k] + 1e-9:
+                wi += 1
+            if wi < nw and time[k] >= gait_t0[wi] - 1e-9:
+                w_open = True
+                fw_sum[:] = 0.0
+                Cw_sum[:, :] = 0.0
+                tw = 0.0
+                turn_w = 0.0
 
         do_mag = j < nm and mag_time[j] <= time[k]
         do_level = time[k] >= t_level - 1e-9
-        if (do_mag or do_level) and t_acc > 0.0:
+        if (do_mag or do_level or do_gait) and t_acc > 0.0:
             # covariance propagation over the time since the last update
             _transition(Phi, acc_C, acc_CM, t_acc, omega_ie_n, earth_on)
             P = _propagate(P, Phi, q_psd, P0, t_acc)
@@ -906,7 +1016,7 @@ def _kf_kernel(time, omega_ib_b, f_ib_b, mag_time, m_b, omega_ie_n, C_b_n0, b_g0
 
         while j < nm and mag_time[j] <= time[k]:
             m = m_b[j]
-            ok = _mag_field_test(C, m, prm, mstate)
+            ok = _mag_field_test(C, m, prm, mstate, P)
             dt_m = mag_time[j] - t_mag_prev
             t_mag_prev = mag_time[j]
             j += 1
@@ -939,6 +1049,35 @@ def _kf_kernel(time, omega_ib_b, f_ib_b, mag_time, m_b, omega_ie_n, C_b_n0, b_g0
             t_mag_ok = time[k]
             F = math.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
             _learn_field(prm, F, mstate[3], dt_m)
+
+        if do_gait:
+            # gait-cycle levelling (_gait_model), unless the walker turned in the window
+            if abs(turn_meas) > prm[_I_GAIT_TURN]:
+                counts[_C_GAIT + 1] += 1
+            else:
+                _gait_model(fw_meas, Cw_meas, tw_meas, prm[_I_G_REF], z2, H2)
+                R2[0, 0] = prm[_I_GAIT_SIGMA] ** 2
+                R2[1, 1] = R2[0, 0]
+                R2[0, 1] = 0.0
+                R2[1, 0] = 0.0
+                nis = _nis(P, H2, R2, z2)
+                reacq = time[k] - t_level_ok > prm[_I_REACQUIRE]
+                if nis > prm[_I_LEVEL_GATE] and not reacq:
+                    counts[_C_GAIT + 2] += 1
+                else:
+                    if nis > prm[_I_LEVEL_GATE]:
+                        counts[_C_LEVEL_REACQ] += 1
+                    _joseph(P, H2, R2, z2, x)
+                    _rodrigues(-x[0], -x[1], -x[2], R_step)
+                    C = _mm(R_step, C)
+                    for i in range(3):
+                        b_g[i] += x[_BG + i]
+                        b_a[i] += x[_BA + i]
+                        for q in range(3):
+                            M[i, q] += x[_MG + 3 * i + q]
+                    counts[_C_GAIT] += 1
+                    t_level_ok = time[k]
+                    level_status = LEVEL_USED
 
         if do_level:
             t_level += interval
@@ -1066,6 +1205,7 @@ def _cf_kernel(time, omega_ib_b, f_ib_b, mag_time, m_b, omega_ie_n, C_b_n0, b_g0
     b_g = b_g0.copy()
     P = P0.copy()
     P_b = P_b0.copy()
+    P_none = np.zeros((3, 3))
     Phi = np.eye(N_STATES)
     R_step = np.empty((3, 3))
     R1 = np.zeros((1, 1))
@@ -1134,7 +1274,7 @@ def _cf_kernel(time, omega_ib_b, f_ib_b, mag_time, m_b, omega_ie_n, C_b_n0, b_g0
 
         while j < nm and mag_time[j] <= time[k]:
             m = m_b[j]
-            ok = _mag_field_test(C, m, prm, mstate)
+            ok = _mag_field_test(C, m, prm, mstate, P_none)  # the fixed tolerance
             dt_m = mag_time[j] - t_mag_prev
             t_mag_prev = mag_time[j]
             j += 1
@@ -1367,7 +1507,8 @@ def field_gate(C_b_n: np.ndarray, m_b: np.ndarray, intensity: float, inclination
     prm[_I_F_TOL] = intensity_tolerance
     prm[_I_DIP_TOL] = dip_tolerance
     return bool(_mag_field_test(np.ascontiguousarray(C_b_n, dtype=float),
-                                np.asarray(m_b, dtype=float).copy(), prm, np.zeros(4)))
+                                np.asarray(m_b, dtype=float).copy(), prm, np.zeros(4),
+                                np.zeros((3, 3))))
 
 
 # ============================================================================================
@@ -1794,7 +1935,8 @@ def run_ahrs(imu: ImuData, mag: MagData | None, settings: AhrsSettings = AhrsSet
              soft_iron: np.ndarray | None = None, L_b: float | None = None,
              g_ref: float | None = None, init_euler: np.ndarray | None = None,
              declination_sigma: float = math.radians(0.5), output_every: int = 1,
-             still: np.ndarray | None = None) -> AhrsResult:
+             still: np.ndarray | None = None,
+             gait_windows: np.ndarray | None = None) -> AhrsResult:
     """Attitude and heading of a log from its IMU and (optionally) magnetometer samples.
 
     Parameters
@@ -1825,6 +1967,11 @@ def run_ahrs(imu: ImuData, mag: MagData | None, settings: AhrsSettings = AhrsSet
         quiet).  The gyro biases start from the mean rate of the still window at the start
         of the log when it passes :func:`gyro_bias_start`; None: from zero with the grade's
         sigma.
+    gait_windows : (w, 2) array_like, optional
+        Start and end times [s] of windows over whole gait cycles (from step event to step
+        event of one walking bout: :func:`insproc.nav.pdr.gait_windows`), in time order; the
+        Kalman filter levels with their mean specific force (the gait-cycle levelling of
+        the module docstring).  None: none.
 
     Returns
     -------
@@ -1888,6 +2035,14 @@ def run_ahrs(imu: ImuData, mag: MagData | None, settings: AhrsSettings = AhrsSet
     prm[_I_MAG_TILT] = 1.0 if settings.mag_tilt_correction else 0.0
     prm[_I_WINDOW] = settings.level_window
     prm[_I_TRACK] = chi2_threshold(settings.level_gate, 1) if settings.along_track else 0.0
+    prm[_I_GAIT_SIGMA] = settings.gait_sigma
+    prm[_I_GAIT_TURN] = settings.gait_max_turn
+    gw = np.zeros((0, 2)) if gait_windows is None else np.asarray(gait_windows, dtype=float)
+    gw = gw.reshape(-1, 2)
+    if gw.shape[0] > 1 and np.any(gw[1:, 0] < gw[:-1, 1] - 1e-9):
+        raise ValueError("gait_windows must be in time order and not overlap")
+    gait_t0 = np.ascontiguousarray(gw[:, 0])
+    gait_t1 = np.ascontiguousarray(gw[:, 1])
 
     every = max(1, int(output_every))
     k_out = np.arange(0, len(t), every)
@@ -1934,7 +2089,7 @@ def run_ahrs(imu: ImuData, mag: MagData | None, settings: AhrsSettings = AhrsSet
     if settings.method == "kf":
         P0 = _initial_covariance(settings, C0, f0, yaw_sigma, start.sigma, motion_tilt)
         _kf_kernel(t, w_b, f_b, m_t, m_b, omega_ie_n, C0, b_g0, P0, q, prm, every, o_euler,
-                   o_sigma, o_level, o_mag, o_b_g, o_b_a, counts)
+                   o_sigma, o_level, o_mag, o_b_g, o_b_a, counts, gait_t0, gait_t1)
         sigma_note = "1-sigma from the Kalman filter's covariance"
     else:
         # the errors the complementary filter keeps are in its error model whatever the
@@ -2006,6 +2161,10 @@ def run_ahrs(imu: ImuData, mag: MagData | None, settings: AhrsSettings = AhrsSet
         "levelling_updates": {"used": int(counts[0]), "gated": int(counts[1]),
                               "rejected": int(counts[2]), "reacquired": int(counts[_C_LEVEL_REACQ])},
         "along_track_updates": {"used": int(counts[_C_TRACK]), "rejected": int(counts[_C_TRACK + 1])},
+        "gait_updates": {"windows": int(gw.shape[0]), "used": int(counts[_C_GAIT]),
+                         "turning": int(counts[_C_GAIT + 1]),
+                         "rejected": int(counts[_C_GAIT + 2]),
+                         "applied": settings.method == "kf"},
         "mag_updates": {"used": int(counts[3]), "field_test_failed": int(counts[4]),
                         "rejected": int(counts[5]), "reacquired": int(counts[_C_MAG_REACQ])},
         "gyro_bias_final_deg_per_h": (o_b_g[-1] * 180 / math.pi * 3600).tolist(),

@@ -84,6 +84,7 @@ __all__ = [
     "Track",
     "detect_steps",
     "gait_modes",
+    "gait_windows",
     "swing_steps",
     "GAIT_MODES",
     "step_features",
@@ -427,6 +428,52 @@ def gait_modes(time, omega_ib_b, settings: DetectorSettings = DetectorSettings()
                         and crossings >= need and abs(float(np.mean(r))) < 0.5 * rms
                         and not at_rest)
     return swing, rate, level
+
+
+def gait_windows(step_time, *, min_duration: float = 2.0, max_interval: float = 1.5,
+                 skip_first: int = 1) -> np.ndarray:
+    """Windows over whole gait cycles: from a step event to the first one at least
+    ``min_duration`` later, back to back, inside walking bouts (no step interval above
+    ``max_interval``).
+
+    At each step event the walker's gait is at the same phase (a trunk's heel strike, a
+    swinging limb's reversal), so over such a window the device's mean acceleration is the
+    walker's velocity change over its length (the AHRS's gait-cycle levelling,
+    :func:`insproc.nav.ahrs.run_ahrs`).  The first ``skip_first`` steps of each bout, where
+    the walker still speeds up, start no window.
+
+    Parameters
+    ----------
+    step_time : (k,) step event times [s], increasing (:func:`detect_steps`)
+
+    Returns
+    -------
+    (w, 2) ndarray
+        Start and end times [s].
+    """
+    t = np.asarray(step_time, dtype=float)
+    out = []
+    if t.size < 2:
+        return np.zeros((0, 2))
+    bout_start = np.concatenate([[True], np.diff(t) > max_interval])
+    i = 0
+    since = 0
+    while i < t.size - 1:
+        if bout_start[i]:
+            since = 0
+        if since < skip_first:
+            since += 1
+            i += 1
+            continue
+        j = i + 1
+        while j < t.size and not bout_start[j] and t[j] - t[i] < min_duration:
+            j += 1
+        if j >= t.size or bout_start[j]:
+            i = j
+            continue
+        out.append((t[i], t[j]))
+        i = j
+    return np.asarray(out, dtype=float).reshape(-1, 2)
 
 
 def _rest_runs(q: np.ndarray, n_min: int) -> int:

@@ -29,6 +29,12 @@ Gyro-bias start
     first such window later in the log and runs again from the start
     (:func:`insproc.nav.ahrs.gyro_bias_later`).  ``info["gyro_bias_start"]`` records which,
     and why.
+Gait-cycle levelling
+    With ``ahrs.gait_levelling`` (default on) the steps of ``insproc pdr``'s detector (the
+    pdr.* detector keys) cut the walking bouts into windows of whole gait cycles at least
+    ``ahrs.gait_window`` long (:func:`gait_windows`); the Kalman filter levels with their
+    mean specific force (noise ``ahrs.gait_sigma``, turns beyond ``ahrs.gait_max_turn``
+    left out).  A log with no walk has no window.
 Findings
     An estimated bias far beyond the grade (the guard of ``insproc run``,
     :func:`bias_findings`, thresholds ``integrity.guard_bias_sigmas`` and
@@ -95,6 +101,14 @@ AHRS_OPTIONS: tuple[tuple[Option, str | None], ...] = (
             "quantity", unit="s", minimum=0.0, exclusive_minimum=True), "level_window"),
     (Option("ahrs.along_track", _D.along_track, "during manoeuvres keep the pitch from the nose-axis specific force (turns at constant speed)",
             "bool"), "along_track"),
+    (Option("ahrs.gait_levelling", True, "kf: level with the mean specific force over whole gait cycles while walking (steps of the pdr detector)",
+            "bool"), None),
+    (Option("ahrs.gait_window", 2.0, "gait-cycle levelling: shortest window, from step event to step event [s]",
+            "quantity", unit="s", minimum=0.0, exclusive_minimum=True), None),
+    (Option("ahrs.gait_sigma", math.degrees(_D.gait_sigma), "kf: 1-sigma of the gait-cycle levelling per window (the walker's velocity change over it, over g) [deg]",
+            "quantity", unit="deg", minimum=0.0, exclusive_minimum=True), "gait_sigma"),
+    (Option("ahrs.gait_max_turn", math.degrees(_D.gait_max_turn), "gait-cycle levelling: windows turning by more than this are not used [deg]",
+            "quantity", unit="deg", minimum=0.0, exclusive_minimum=True), "gait_max_turn"),
     (Option("ahrs.level_disagreement", math.degrees(_D.level_disagreement), "complementary: largest levelling-minus-filter roll or pitch used [deg]",
             "quantity", unit="deg", minimum=0.0, exclusive_minimum=True), "level_disagreement"),
     (Option("ahrs.mag_disagreement", math.degrees(_D.mag_disagreement), "complementary: largest magnetic-minus-filter heading used [deg]",
@@ -349,6 +363,30 @@ def still_samples(config: RunConfig, imu: ImuData, settings: AhrsSettings) -> np
     return stationary_samples(config, imu, accel_threshold=accel, gyro_threshold=gyro)
 
 
+def gait_windows(config: RunConfig, imu: ImuData, options: dict[str, Any]) -> np.ndarray:
+    """Windows over whole gait cycles for the gait-cycle levelling: the steps of ``insproc
+    pdr``'s detector (the pdr.* detector keys; trunk peaks or a swinging limb's reversals)
+    cut into windows of at least ``ahrs.gait_window`` inside walking bouts
+    (:func:`insproc.nav.pdr.gait_windows`); none when the log holds no walk."""
+    from insproc.estimation.detectors import stationary_mask
+    from insproc.nav import pdr
+
+    f_b, w_b = imu.as_rates()
+    if len(imu) < 10:
+        return np.zeros((0, 2))
+    still = stationary_mask(imu.time, f_b, w_b, window_s=config["zupt.window"],
+                            accel_threshold=max(config["zupt.accel_threshold"], 0.01),
+                            gyro_threshold=config["zupt.gyro_threshold"])
+    det = pdr.DetectorSettings(peak_threshold=config["pdr.peak_threshold"],
+                               valley_threshold=config["pdr.valley_threshold"],
+                               window_s=config["pdr.window"],
+                               min_interval_s=config["pdr.min_step_interval"],
+                               max_interval_s=config["pdr.max_step_interval"])
+    steps = pdr.detect_steps(imu.time, f_b, det, stationary=still, omega_ib_b=w_b)
+    return pdr.gait_windows(steps.time, min_duration=options["gait_window"],
+                            max_interval=det.max_interval_s)
+
+
 def _field_reference(config: RunConfig, have_position: bool,
                      t_imu_s=None) -> tuple[FieldReference, float, str]:
     """The reference field, its declination sigma and a note of where it came from; the date
@@ -447,9 +485,10 @@ def run_ahrs_log(config: RunConfig, options: dict[str, Any], imu: ImuData,
     init_euler = None if config.init.euler is None else np.asarray(config.init.euler, float)
     every = _output_every(imu, config.output_rate)
     still = still_samples(config, imu, settings) if settings.init_gyro_bias else None
+    gait = gait_windows(config, imu, options) if options["gait_levelling"] else None
     result = run_ahrs(imu, mag, settings, field_ref=field_ref, hard_iron=hard, soft_iron=soft,
                       L_b=L_b, init_euler=init_euler, declination_sigma=sigma_D,
-                      output_every=every, still=still)
+                      output_every=every, still=still, gait_windows=gait)
     findings = []
     if config["integrity.guard"]:
         findings = bias_findings(result, spec, guard_thresholds(config)) \
