@@ -154,6 +154,7 @@ __all__ = [
     "field_gate",
     "complementary_sigma",
     "initial_attitude",
+    "initial_attitude_gait",
     "GyroBiasStart",
     "gyro_bias_start",
     "gyro_bias_later",
@@ -1571,6 +1572,64 @@ def initial_attitude(time: np.ndarray, f_ib_b: np.ndarray, omega_ib_b: np.ndarra
                            inclination=dip, quiet=quiet, mag_samples=n_mag)
 
 
+def initial_attitude_gait(time: np.ndarray, f_ib_b: np.ndarray, omega_ib_b: np.ndarray,
+                          mag_time: np.ndarray | None, m_b: np.ndarray | None,
+                          window: tuple[float, float], declination: float) -> InitialAttitude:
+    """The attitude at the first sample of a log that starts walking: levelled (eq. 58) with
+    the mean specific force over a gait-cycle window and headed (eqs. 62-63) with the mean
+    magnetometer sample over it, both resolved in the body frame of the first sample with
+    the gyros (eq. 36; bias and Earth rate neglected over these few seconds).
+
+    Over whole gait cycles the walker's acceleration averages out (the gait-cycle levelling
+    of the module docstring), where the mean over the first second of a swinging hand or a
+    pocket is tilted by the limb's motion by tens of degrees.
+
+    Parameters
+    ----------
+    time, f_ib_b, omega_ib_b, mag_time, m_b, declination : as :func:`initial_attitude`
+    window : (float, float)
+        The gait-cycle window [s], starting within the first seconds of the log.
+
+    Returns
+    -------
+    InitialAttitude
+        ``quiet`` False, ``g_ref`` the window's mean |f| in the first body frame.
+    """
+    t = np.asarray(time, dtype=float)
+    k1 = int(np.searchsorted(t, window[1], side="right"))
+    C = np.eye(3)
+    C_all = np.empty((k1, 3, 3))
+    C_all[0] = C
+    R = np.empty((3, 3))
+    for k in range(1, k1):
+        dt = t[k] - t[k - 1]
+        w = omega_ib_b[k]
+        _rodrigues(w[0] * dt, w[1] * dt, w[2] * dt, R)
+        C = C @ R
+        C_all[k] = C
+    sel = (t[:k1] >= window[0])
+    f0 = np.einsum("kij,kj->i", C_all[sel], f_ib_b[:k1][sel]) / max(int(sel.sum()), 1)
+    roll, pitch = level(f0)                                                 # eq. 58
+    yaw, F, dip, n_mag = 0.0, None, None, 0
+    if mag_time is not None and m_b is not None and len(mag_time):
+        msel = (mag_time >= window[0]) & (mag_time <= window[1])
+        n_mag = int(msel.sum())
+        if n_mag:
+            k = np.clip(np.searchsorted(t[:k1], mag_time[msel]), 0, k1 - 1)
+            m_mean = np.einsum("kij,kj->i", C_all[k], m_b[msel]) / n_mag
+            yaw = magnetic_heading(m_mean, roll, pitch, declination)           # eqs. 62-63
+            m_n = euler_to_dcm(np.array([roll, pitch, yaw])) @ m_mean
+            F = float(np.linalg.norm(m_n))
+            dip = float(np.arctan2(m_n[2], np.hypot(m_n[0], m_n[1])))
+    return InitialAttitude(roll=roll, pitch=pitch, yaw=yaw, g_ref=float(np.linalg.norm(f0)),
+                           intensity=F, inclination=dip, quiet=False, mag_samples=n_mag)
+
+
+#: A log whose first gait-cycle window starts within this of its first sample starts
+#: walking: its attitude comes from that window (:func:`initial_attitude_gait`) [s].
+GAIT_START_S = 3.0
+
+
 @dataclass(frozen=True)
 class GyroBiasStart:
     """Where the filters' gyro-bias estimate starts (:func:`gyro_bias_start`).
@@ -1995,6 +2054,19 @@ def run_ahrs(imu: ImuData, mag: MagData | None, settings: AhrsSettings = AhrsSet
     init = initial_attitude(t, f_b, w_b, m_t if len(m_t) else None, m_b if len(m_t) else None,
                             settings.init_window, field_ref.declination,
                             max(settings.level_rate_threshold, math.radians(2.0)))
+    gw = np.zeros((0, 2)) if gait_windows is None else np.asarray(gait_windows, dtype=float)
+    gw = gw.reshape(-1, 2)
+    if gw.shape[0] > 1 and np.any(gw[1:, 0] < gw[:-1, 1] - 1e-9):
+        raise ValueError("gait_windows must be in time order and not overlap")
+    gait_start = (init_euler is None and gw.shape[0] > 0 and gw[0, 0] <= t[0] + GAIT_START_S
+                  and (still is None or not bool(np.asarray(still)[0])))
+    f0 = f_b[t <= t[0] + settings.init_window].mean(axis=0)
+    if gait_start:
+        # a log that starts walking: the first gait cycle levels and heads it
+        init = initial_attitude_gait(t, f_b, w_b, m_t if len(m_t) else None,
+                                     m_b if len(m_t) else None, (float(gw[0, 0]), float(gw[0, 1])),
+                                     field_ref.declination)
+        f0 = -init.g_ref * euler_to_dcm(np.array([init.roll, init.pitch, 0.0]))[2]
     euler0 = np.array([init.roll, init.pitch, init.yaw]) if init_euler is None \
         else np.asarray(init_euler, dtype=float)
     C0 = euler_to_dcm(euler0)
@@ -2037,10 +2109,6 @@ def run_ahrs(imu: ImuData, mag: MagData | None, settings: AhrsSettings = AhrsSet
     prm[_I_TRACK] = chi2_threshold(settings.level_gate, 1) if settings.along_track else 0.0
     prm[_I_GAIT_SIGMA] = settings.gait_sigma
     prm[_I_GAIT_TURN] = settings.gait_max_turn
-    gw = np.zeros((0, 2)) if gait_windows is None else np.asarray(gait_windows, dtype=float)
-    gw = gw.reshape(-1, 2)
-    if gw.shape[0] > 1 and np.any(gw[1:, 0] < gw[:-1, 1] - 1e-9):
-        raise ValueError("gait_windows must be in time order and not overlap")
     gait_t0 = np.ascontiguousarray(gw[:, 0])
     gait_t1 = np.ascontiguousarray(gw[:, 1])
 
@@ -2061,7 +2129,6 @@ def run_ahrs(imu: ImuData, mag: MagData | None, settings: AhrsSettings = AhrsSet
         yaw_sigma = math.hypot(settings.mag_sigma, math.tan(abs(I_ref)) * tilt0)
     else:
         yaw_sigma = math.pi if init_euler is None else math.radians(5.0)
-    f0 = f_b[t <= t[0] + settings.init_window].mean(axis=0)
     # the Earth rate through the initial attitude: unknown when neglected, and its horizontal
     # part when the heading is (no magnetometer, no initial attitude)
     heading_known = have_mag or init_euler is not None
@@ -2073,7 +2140,11 @@ def run_ahrs(imu: ImuData, mag: MagData | None, settings: AhrsSettings = AhrsSet
     if settings.method == "complementary":
         prm[_I_TRACK] = 1.0 if settings.along_track else 0.0
     motion_tilt = 0.0
-    if not start.verified and init_euler is None:
+    if gait_start:
+        # the gait cycle's velocity change, and the gyro bias over the window
+        motion_tilt = math.hypot(settings.gait_sigma,
+                                 start.sigma * float(gw[0, 1] - t[0]))
+    elif not start.verified and init_euler is None:
         # the levelling noise of an update in the window's motion (the manoeuvre
         # inflation of the module docstring): its acceleration is unknown
         f_n = float(np.linalg.norm(f0))
@@ -2146,6 +2217,9 @@ def run_ahrs(imu: ImuData, mag: MagData | None, settings: AhrsSettings = AhrsSet
         "initial": {"roll_deg": math.degrees(euler0[0]), "pitch_deg": math.degrees(euler0[1]),
                     "yaw_deg": math.degrees(euler0[2]),
                     "from": "init_euler" if init_euler is not None else
+                    f"the first gait cycle ({gw[0, 0]:.2f} .. {gw[0, 1]:.2f} s; the log starts "
+                    "walking): levelling (eq. 58) and magnetic heading (eqs. 62-63) of its mean "
+                    "in the first body frame" if gait_start else
                     "levelling (eq. 58) and magnetic heading (eqs. 62-63) over the initial window"
                     if have_mag else "levelling (eq. 58), heading 0 (no magnetometer)",
                     "window_quiet": init.quiet},
