@@ -306,6 +306,8 @@ pdr:
   max_step_interval: 1.5
   # insproc pdr: motion type running above this step frequency [Hz]
   run_frequency: 2.4
+  # insproc pdr: walking direction minus the device's yaw [deg] (a phone in a swinging right hand about -30, in a right trouser pocket about +60); null: learned from the GNSS (pdr.calibrate), 0 without it
+  heading_offset: null
   # insproc pdr: time constant of the pull of the gyro heading to the magnetic heading [s]
   heading_tau: 20.0
   # insproc pdr: rate of track.csv [Hz]

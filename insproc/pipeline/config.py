@@ -217,6 +217,7 @@ OPTIONS: tuple[Option, ...] = (
     Option("pdr.min_step_interval", 0.25, "insproc pdr: shortest step [s]", "quantity", unit="s", minimum=0.0, exclusive_minimum=True),
     Option("pdr.max_step_interval", 1.5, "insproc pdr: a longer pause between steps is standing [s]", "quantity", unit="s", minimum=0.0, exclusive_minimum=True),
     Option("pdr.run_frequency", 2.4, "insproc pdr: motion type running above this step frequency [Hz]", "quantity", unit="Hz", minimum=0.0, exclusive_minimum=True),
+    Option("pdr.heading_offset", None, "insproc pdr: walking direction minus the device's yaw [deg] (a phone in a swinging right hand about -30, in a right trouser pocket about +60); null: learned from the GNSS (pdr.calibrate), 0 without it", "quantity", unit="deg"),
     Option("pdr.heading_tau", 20.0, "insproc pdr: time constant of the pull of the gyro heading to the magnetic heading [s]", "quantity", unit="s", minimum=0.0, exclusive_minimum=True),
     Option("pdr.track_rate", 10.0, "insproc pdr: rate of track.csv [Hz]", "quantity", unit="Hz", minimum=0.0, exclusive_minimum=True),
 )

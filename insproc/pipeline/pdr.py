@@ -40,6 +40,10 @@ OFFSET_SIGMA_LIMIT = np.radians(5.0)
 SCALE_SIGMA_LIMIT = 0.05
 #: largest turn of a step-length window with velocities from the positions' slope [rad]
 SLOPE_WINDOW_TURN = np.radians(15.0)
+#: a walk with more than this share of its steps in the swing mode (a swinging hand, a
+#: trouser pocket: the device's yaw 30-60 deg off the walking direction) needs its heading
+#: offset learned from the GNSS or given (pdr.heading_offset), else it is a finding [-]
+SWING_SHARE_OFFSET = 0.2
 
 
 @dataclass
@@ -325,7 +329,11 @@ def run_pdr(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
     if want == "gnss" and not fit_ok:
         raise ConfigError("a calibration from GNSS needs a GNSS log and pdr.step_model: model",
                           source="pdr.calibrate", hint="give the GNSS log or set pdr.calibrate: auto")
-    offset = 0.0
+    given_offset = config["pdr.heading_offset"]
+    offset = 0.0 if given_offset is None else float(given_offset)
+    if given_offset is not None:
+        calibration.update(heading_offset_deg=float(np.degrees(offset)),
+                           heading_offset_from="pdr.heading_offset (configured)")
     findings: list = []
     if fit_ok:
         g = gnss.between(float(imu.time[0]), float(imu.time[-1]))
@@ -335,9 +343,12 @@ def run_pdr(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
             v, s_v = cv.v, cv.sigma_v
             off, s_off = pdr.gnss_heading_offset(steps, g.time, v, correlation_s=cv.span,
                                                  with_sigma=True)
-            # the offset against its prior: none with the initial heading's own sigma
-            s_prior = s_psi0 if heading is None else np.pi
-            if off is None:
+            # the offset against its prior: none with the initial heading's own sigma; none
+            # known for a swinging hand or a pocket, whose yaw is 30-60 deg off the walk
+            s_prior = s_psi0 if heading is None and not _mostly_swing(steps) else np.pi
+            if given_offset is not None:
+                s_post = 0.0                     # the user's: not fitted
+            elif off is None:
                 offset, s_post = 0.0, float(s_prior)
             else:
                 w = s_prior**2 / (s_prior**2 + s_off**2)
@@ -362,6 +373,8 @@ def run_pdr(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
                                    windows=dict(fitted.fitted))
             calibration.update(
                 heading_offset_deg=float(np.degrees(offset)),
+                heading_offset_from="pdr.heading_offset (configured)" if given_offset is not None
+                else "GNSS" if off is not None else "none (0)",
                 sigma_heading_offset_deg=float(np.degrees(s_post)),
                 measured_heading_offset_deg=None if off is None else float(np.degrees(off)),
                 sigma_measured_heading_offset_deg=None if off is None else float(np.degrees(s_off)),
@@ -371,6 +384,8 @@ def run_pdr(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
         elif want == "gnss":
             raise ConfigError(f"too little GNSS for the calibration ({walking_s:.0f} s of "
                               f"walking, {MIN_CALIBRATION_S:.0f} s needed)", source="pdr.calibrate")
+    findings.extend(_offset_findings(calibration, steps, given_offset is not None, findings,
+                                     gnss is not None and len(gnss) > 0))
     steps = replace(steps, heading=steps.heading + offset)
     steps = pdr.step_lengths(steps, model)
     s_step = np.interp(steps.time, imu.time, sig)
@@ -429,6 +444,55 @@ def _calibration_findings(calibration: dict, model: pdr.StepModel, steps: pdr.St
                    f"{100.0 * SCALE_SIGMA_LIMIT:g} %); a longer walk with GNSS, or "
                    "pdr.calibrate: none with pdr.coefficients"))
     return out
+
+
+def _mostly_swing(steps: pdr.Steps) -> bool:
+    """More than :data:`SWING_SHARE_OFFSET` of the steps are of the swing mode."""
+    if steps.mode is None or len(steps) == 0:
+        return False
+    return bool(np.count_nonzero(np.asarray(steps.mode).astype(str) == "swing")
+                > SWING_SHARE_OFFSET * len(steps))
+
+
+def _offset_findings(calibration: dict, steps: pdr.Steps, given: bool, findings: list,
+                     have_gnss: bool) -> list:
+    """A heading offset left at 0 for a device whose yaw is not along the walk: a finding.
+
+    Swing-mode steps (steps.csv ``mode``: a phone in a swinging hand, about -30 deg off the
+    walking direction, or in a trouser pocket, about +60 deg) are headed by the device's yaw
+    plus the offset; when more than :data:`SWING_SHARE_OFFSET` of the steps are of that mode
+    and the offset was neither given (``pdr.heading_offset``) nor learned from the GNSS
+    (none, too short, ``pdr.calibrate: none``, or no offset found), the track runs off at
+    that angle (a 245 m swinging walk: 65 m at its end).  One finding of severity error,
+    type ``pdr_heading_offset``; none when the GNSS fit's own offset finding
+    (:func:`_calibration_findings`) already says the offset is poorly determined."""
+    from insproc.integrity.events import IntegrityEvent
+
+    n = len(steps)
+    mode = np.asarray(steps.mode if steps.mode is not None else np.full(n, "trunk")).astype(str)
+    n_swing = int(np.count_nonzero(mode == "swing"))
+    if given or n == 0 or n_swing <= SWING_SHARE_OFFSET * n:
+        return []
+    if calibration.get("measured_heading_offset_deg") is not None:
+        return []                                # learned (a poor one has its own finding)
+    if any(f.type == "pdr_calibration" and f.channel == "heading" for f in findings):
+        return []
+    if not have_gnss:
+        why = "there is no GNSS"
+    elif calibration.get("mode") == "none":
+        why = "pdr.calibrate is none"
+    elif "heading_offset_deg" not in calibration:
+        why = f"the GNSS covers too little of the walk (at least {MIN_CALIBRATION_S:g} s needed)"
+    else:
+        why = "the GNSS gave no walking direction to fit it to"
+    return [IntegrityEvent(
+        sensor="pdr", channel="heading", t_start=float(steps.time[0]),
+        t_end=float(steps.time[-1]), type="pdr_heading_offset", severity="error",
+        action="flagged",
+        detail=f"{n_swing} of {n} steps are of a swinging hand or a pocket (steps.csv mode "
+               f"swing), whose yaw is not along the walk, and the heading offset could not be "
+               f"learned ({why}): the track is headed by the device's yaw (offset 0); give "
+               f"pdr.heading_offset [deg] or a GNSS log")]
 
 
 def step_speeds(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
