@@ -287,7 +287,7 @@ class AhrsSettings:
     level_window: float = 2.0
     along_track: bool = True
     level_disagreement: float = math.radians(10.0)
-    gait_sigma: float = math.radians(1.0)
+    gait_sigma: float = math.radians(1.5)
     gait_max_turn: float = math.radians(10.0)
     mag_sigma: float = math.radians(2.0)
     mag_intensity_tolerance: float = 0.05
@@ -1939,13 +1939,15 @@ class AhrsResult:
 
 def _initial_covariance(settings: AhrsSettings, C0: np.ndarray, f0: np.ndarray,
                         yaw_sigma: float, gyro_bias_sigma: float,
-                        motion_tilt_sigma: float = 0.0) -> np.ndarray:
+                        motion_tilt_sigma: float = 0.0, accel_z: bool = False) -> np.ndarray:
     """P0 of the Kalman filter.
 
     The initial attitude is levelled, so its tilt error is the accelerometer bias's
     (``H_psi delta psi = -H_a b_a``): the two are correlated from the start.  Only the x and
     y components of ``b_a`` are estimated: along the body's (near vertical) z axis a bias
-    changes |f|, hardly its direction.  A window that is not verified at rest may also hold
+    changes |f|, hardly its direction.  With ``accel_z`` (a walk with gait-cycle windows: a
+    hand-held device is carried at any angle, a pocket's z axis lies near horizontal) the z
+    component is estimated too.  A window that is not verified at rest may also hold
     an acceleration (a turn's centripetal one): ``motion_tilt_sigma`` [rad] is added to the
     tilt uncorrelated with ``b_a``, so that the filter does not read that levelling error as
     an accelerometer bias.
@@ -1955,7 +1957,7 @@ def _initial_covariance(settings: AhrsSettings, C0: np.ndarray, f0: np.ndarray,
     H_psi = H[:, _PSI:_PSI + 3]
     H_a = H[:, _BA:_BA + 3]
     A = -np.linalg.pinv(H_psi) @ H_a                      # delta psi = A b_a, tilt part
-    P_a = settings.accel_bias_sd**2 * np.diag([1.0, 1.0, 0.0])
+    P_a = settings.accel_bias_sd**2 * np.diag([1.0, 1.0, 1.0 if accel_z else 0.0])
     P[_PSI:_PSI + 3, _PSI:_PSI + 3] = A @ P_a @ A.T
     if settings.estimate_accel_bias:
         P[_BA:_BA + 3, _BA:_BA + 3] = P_a
@@ -2158,7 +2160,8 @@ def run_ahrs(imu: ImuData, mag: MagData | None, settings: AhrsSettings = AhrsSet
     q[_BA:_BA + 3] = settings.accel_bias_psd
     sigma_start_bias = None
     if settings.method == "kf":
-        P0 = _initial_covariance(settings, C0, f0, yaw_sigma, start.sigma, motion_tilt)
+        P0 = _initial_covariance(settings, C0, f0, yaw_sigma, start.sigma, motion_tilt,
+                                 accel_z=gw.shape[0] > 0)
         _kf_kernel(t, w_b, f_b, m_t, m_b, omega_ie_n, C0, b_g0, P0, q, prm, every, o_euler,
                    o_sigma, o_level, o_mag, o_b_g, o_b_a, counts, gait_t0, gait_t1)
         sigma_note = "1-sigma from the Kalman filter's covariance"

@@ -482,7 +482,7 @@ def _offset_findings(calibration: dict, steps: pdr.Steps, given: bool, findings:
     elif calibration.get("mode") == "none":
         why = "pdr.calibrate is none"
     elif "heading_offset_deg" not in calibration:
-        why = f"the GNSS covers too little of the walk (at least {MIN_CALIBRATION_S:g} s needed)"
+        why = "the GNSS covers too little of the walk for a fit"
     else:
         why = "the GNSS gave no walking direction to fit it to"
     return [IntegrityEvent(
@@ -491,7 +491,7 @@ def _offset_findings(calibration: dict, steps: pdr.Steps, given: bool, findings:
         action="flagged",
         detail=f"{n_swing} of {n} steps are of a swinging hand or a pocket (steps.csv mode "
                f"swing), whose yaw is not along the walk, and the heading offset could not be "
-               f"learned ({why}): the track is headed by the device's yaw (offset 0); give "
+               f"learned: {why}; the track is headed by the device's yaw (offset 0); give "
                f"pdr.heading_offset [deg] or a GNSS log")]
 
 
