@@ -713,6 +713,10 @@ class AttitudeReport(Report):
                  f"magnetometer used {s['updates']['magnetometer']['used']}, field test failed "
                  f"{s['updates']['magnetometer']['field_test_failed']}, rejected "
                  f"{s['updates']['magnetometer']['rejected']}"]
+        gait = s["updates"].get("gait")
+        if gait and gait.get("windows") and gait.get("applied"):
+            lines[1] += (f"; gait cycles used {gait['used']} of {gait['windows']} (turning "
+                         f"{gait['turning']}, rejected {gait['rejected']})")
         comp = s.get("errors")
         if comp is not None:
             for group, label in (("all", "all epochs"), ("high_dynamic", "high dynamics")):
@@ -792,6 +796,7 @@ def attitude_report(run: AhrsRun, reference: Trajectory | None = None, *, figure
                      "mag_used_fraction": float(np.mean(res.mag_used))},
         "updates": {"levelling": res.info["levelling_updates"],
                     "along_track": res.info.get("along_track_updates"),
+                    "gait": res.info.get("gait_updates"),
                     "magnetometer": res.info["mag_updates"]},
         "errors": None if errors is None else {"info": errors["info"], "stats": errors["stats"]},
     }
