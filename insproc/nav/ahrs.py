@@ -511,6 +511,20 @@ def _inv_small(S):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
+def _feed_back(x, R_step, C, b_g, b_a, M):  # pragma: no cover - compiled
+    """Closed-loop feedback of an update's error state ``x``: the attitude rotated by the
+    estimated error (``C <- R(-x_att) C``, returned), the gyro and accelerometer biases and
+    the gyro scale/cross-coupling matrix corrected in place."""
+    _rodrigues(-x[0], -x[1], -x[2], R_step)
+    for i in range(3):
+        b_g[i] += x[_BG + i]
+        b_a[i] += x[_BA + i]
+        for q in range(3):
+            M[i, q] += x[_MG + 3 * i + q]
+    return _mm(R_step, C)
+
+
+@numba.njit(cache=True)
 def _joseph(P, H, R, z, x):  # pragma: no cover - compiled
     """Kalman update of a zero error state: ``x = K z``, Joseph-form ``P`` (book sec. 3.4.2).
 
@@ -1038,13 +1052,7 @@ def _kf_kernel(time, omega_ib_b, f_ib_b, mag_time, m_b, omega_ie_n, C_b_n0, b_g0
                 _joseph(P, H1, R1, z1, x)
             else:
                 _joseph_restricted(P, H1, R1, z1, x, _MAG_FREE)
-            _rodrigues(-x[0], -x[1], -x[2], R_step)
-            C = _mm(R_step, C)
-            for i in range(3):
-                b_g[i] += x[_BG + i]
-                b_a[i] += x[_BA + i]
-                for q in range(3):
-                    M[i, q] += x[_MG + 3 * i + q]
+            C = _feed_back(x, R_step, C, b_g, b_a, M)
             mag_status = MAG_USED
             counts[_C_MAG + MAG_USED - 1] += 1
             t_mag_ok = time[k]
@@ -1069,13 +1077,7 @@ def _kf_kernel(time, omega_ib_b, f_ib_b, mag_time, m_b, omega_ie_n, C_b_n0, b_g0
                     if nis > prm[_I_LEVEL_GATE]:
                         counts[_C_LEVEL_REACQ] += 1
                     _joseph(P, H2, R2, z2, x)
-                    _rodrigues(-x[0], -x[1], -x[2], R_step)
-                    C = _mm(R_step, C)
-                    for i in range(3):
-                        b_g[i] += x[_BG + i]
-                        b_a[i] += x[_BA + i]
-                        for q in range(3):
-                            M[i, q] += x[_MG + 3 * i + q]
+                    C = _feed_back(x, R_step, C, b_g, b_a, M)
                     counts[_C_GAIT] += 1
                     t_level_ok = time[k]
                     level_status = LEVEL_USED
@@ -1111,13 +1113,7 @@ def _kf_kernel(time, omega_ib_b, f_ib_b, mag_time, m_b, omega_ie_n, C_b_n0, b_g0
                         counts[_C_TRACK + 1] += 1
                     else:
                         _joseph(P, H1, R1, z1, x)
-                        _rodrigues(-x[0], -x[1], -x[2], R_step)
-                        C = _mm(R_step, C)
-                        for i in range(3):
-                            b_g[i] += x[_BG + i]
-                            b_a[i] += x[_BA + i]
-                            for q in range(3):
-                                M[i, q] += x[_MG + 3 * i + q]
+                        C = _feed_back(x, R_step, C, b_g, b_a, M)
                         counts[_C_TRACK] += 1
             else:
                 nu_mean_t = 0.0
@@ -1140,13 +1136,7 @@ def _kf_kernel(time, omega_ib_b, f_ib_b, mag_time, m_b, omega_ie_n, C_b_n0, b_g0
                     if nis > prm[_I_LEVEL_GATE]:
                         counts[_C_LEVEL_REACQ] += 1
                     _joseph(P, H2, R2, z2, x)
-                    _rodrigues(-x[0], -x[1], -x[2], R_step)
-                    C = _mm(R_step, C)
-                    for i in range(3):
-                        b_g[i] += x[_BG + i]
-                        b_a[i] += x[_BA + i]
-                        for q in range(3):
-                            M[i, q] += x[_MG + 3 * i + q]
+                    C = _feed_back(x, R_step, C, b_g, b_a, M)
                     level_status = LEVEL_USED
                     counts[_C_LEVEL + LEVEL_USED - 1] += 1
                     t_level_ok = time[k]

@@ -368,21 +368,12 @@ def gait_windows(config: RunConfig, imu: ImuData, options: dict[str, Any]) -> np
     pdr``'s detector (the pdr.* detector keys; trunk peaks or a swinging limb's reversals)
     cut into windows of at least ``ahrs.gait_window`` inside walking bouts
     (:func:`insproc.nav.pdr.gait_windows`); none when the log holds no walk."""
-    from insproc.estimation.detectors import stationary_mask
     from insproc.nav import pdr
+    from insproc.pipeline.pdr import detect_steps
 
-    f_b, w_b = imu.as_rates()
     if len(imu) < 10:
         return np.zeros((0, 2))
-    still = stationary_mask(imu.time, f_b, w_b, window_s=config["zupt.window"],
-                            accel_threshold=max(config["zupt.accel_threshold"], 0.01),
-                            gyro_threshold=config["zupt.gyro_threshold"])
-    det = pdr.DetectorSettings(peak_threshold=config["pdr.peak_threshold"],
-                               valley_threshold=config["pdr.valley_threshold"],
-                               window_s=config["pdr.window"],
-                               min_interval_s=config["pdr.min_step_interval"],
-                               max_interval_s=config["pdr.max_step_interval"])
-    steps = pdr.detect_steps(imu.time, f_b, det, stationary=still, omega_ib_b=w_b)
+    steps, _, det = detect_steps(config, imu)
     return pdr.gait_windows(steps.time, min_duration=options["gait_window"],
                             max_interval=det.max_interval_s)
 

@@ -23,7 +23,7 @@ from insproc.nav import pdr
 from insproc.pipeline.config import RunConfig
 from insproc.timeseries import GnssData, ImuData, MagData
 
-__all__ = ["PdrResult", "run_pdr", "step_model_from_config", "MIN_CALIBRATION_S"]
+__all__ = ["PdrResult", "run_pdr", "detect_steps", "step_model_from_config", "MIN_CALIBRATION_S"]
 
 #: GNSS velocities must cover at least this much walking for a fit [s]
 MIN_CALIBRATION_S = 60.0
@@ -225,6 +225,24 @@ def _walking_direction(cv: _CalibrationVelocity, dt_g: float, speed: float,
     return ("heading" if b_heading < b_course else "course"), b_course, b_heading
 
 
+def detect_steps(config: RunConfig, imu: ImuData):
+    """The steps of the log by the configured detector (the pdr.* detector keys, the zupt.*
+    rest test): ``(steps, still, settings)`` (:func:`insproc.nav.pdr.detect_steps`: trunk
+    peaks and valleys, or a swinging limb's reversals)."""
+    from insproc.estimation.detectors import stationary_mask
+
+    f_b, w_b = imu.as_rates()
+    still = stationary_mask(imu.time, f_b, w_b, window_s=config["zupt.window"],
+                            accel_threshold=max(config["zupt.accel_threshold"], 0.01),
+                            gyro_threshold=config["zupt.gyro_threshold"])
+    det = pdr.DetectorSettings(peak_threshold=config["pdr.peak_threshold"],
+                               valley_threshold=config["pdr.valley_threshold"],
+                               window_s=config["pdr.window"],
+                               min_interval_s=config["pdr.min_step_interval"],
+                               max_interval_s=config["pdr.max_step_interval"])
+    return pdr.detect_steps(imu.time, f_b, det, stationary=still, omega_ib_b=w_b), still, det
+
+
 def run_pdr(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
             mag: MagData | None = None, *, heading=None, height=None) -> PdrResult:
     """Pedestrian dead reckoning over one log.
@@ -256,7 +274,6 @@ def run_pdr(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
     ConfigError
         Missing start position, calibration demanded without GNSS velocities.
     """
-    from insproc.estimation.detectors import stationary_mask
     from insproc.nav.alignment import apply_mag_calibration
     from insproc.pipeline.align import declination_for
 
@@ -265,15 +282,7 @@ def run_pdr(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,
         raise DataError("fewer than ten IMU samples inside the processing window",
                         source=imu.source, hint="check time.start / time.end")
     f_b, w_b = imu.as_rates()
-    still = stationary_mask(imu.time, f_b, w_b, window_s=config["zupt.window"],
-                            accel_threshold=max(config["zupt.accel_threshold"], 0.01),
-                            gyro_threshold=config["zupt.gyro_threshold"])
-    det = pdr.DetectorSettings(peak_threshold=config["pdr.peak_threshold"],
-                               valley_threshold=config["pdr.valley_threshold"],
-                               window_s=config["pdr.window"],
-                               min_interval_s=config["pdr.min_step_interval"],
-                               max_interval_s=config["pdr.max_step_interval"])
-    steps = pdr.detect_steps(imu.time, f_b, det, stationary=still, omega_ib_b=w_b)
+    steps, still, det = detect_steps(config, imu)
     if len(steps) < 2:
         raise DataError(f"{len(steps)} step(s) found in the IMU log: nothing to dead-reckon",
                         source=imu.source,
