@@ -18,6 +18,7 @@ import numpy as np
 from insproc import earth
 from insproc.attitude import euler_to_dcm
 from insproc.errors import ConfigError, DataError
+from insproc.integrity.physical import check_specific_force
 from insproc.nav.mechanization import NavState, strapdown
 from insproc.pipeline.clock import apply_imu_time_offset, velocity_latency
 from insproc.pipeline.config import IMU_GRADES, RunConfig
@@ -190,6 +191,7 @@ def run(
             f"{config.end if config.end is not None else 'inf'}] s "
             f"(the IMU log covers {inputs.imu.time[0]:.3f} .. {inputs.imu.time[-1]:.3f} s)",
             source=inputs.imu.source, hint="check time.start / time.end against the log's time base")
+    check_specific_force(imu)           # an accelerometer on Earth, in m/s^2
     checks = None
     checked = inputs                    # what the input checks see (autotune repeats them)
     left_out: dict = {}                 # per input: [records, records left out]
