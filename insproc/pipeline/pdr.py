@@ -430,37 +430,45 @@ def _calibration_findings(calibration: dict, model: pdr.StepModel, steps: pdr.St
     """Findings (severity error, type ``pdr_calibration``) of a poorly determined fit: a
     heading offset whose 1-sigma is above OFFSET_SIGMA_LIMIT, or a fitted step model whose
     scale 1-sigma is above SCALE_SIGMA_LIMIT."""
-    from insproc.integrity.events import IntegrityEvent
-
     out = []
-    t0, t1 = float(steps.time[0]), float(steps.time[-1])
     s_off = np.radians(calibration["sigma_heading_offset_deg"])
     if s_off > OFFSET_SIGMA_LIMIT:
-        out.append(IntegrityEvent(
-            sensor="pdr", channel="heading", t_start=t0, t_end=t1, type="pdr_calibration",
-            severity="error", action="flagged",
-            detail=f"heading offset {calibration['heading_offset_deg']:+.1f} deg poorly determined "
-                   f"from the GNSS ({calibration.get('source', 'GNSS')}): 1-sigma "
-                   f"{calibration['sigma_heading_offset_deg']:.1f} deg (above "
-                   f"{np.degrees(OFFSET_SIGMA_LIMIT):g} deg); give init.attitude or a "
-                   "magnetometer, or GNSS velocities"))
+        out.append(_finding(
+            steps, "heading", "pdr_calibration",
+            f"heading offset {calibration['heading_offset_deg']:+.1f} deg poorly determined "
+            f"from the GNSS ({calibration.get('source', 'GNSS')}): 1-sigma "
+            f"{calibration['sigma_heading_offset_deg']:.1f} deg (above "
+            f"{np.degrees(OFFSET_SIGMA_LIMIT):g} deg); give init.attitude or a "
+            "magnetometer, or GNSS velocities"))
     if calibration.get("fitted") and model.scale_sigma > SCALE_SIGMA_LIMIT:
-        out.append(IntegrityEvent(
-            sensor="pdr", channel="step_length", t_start=t0, t_end=t1, type="pdr_calibration",
-            severity="error", action="flagged",
-            detail=f"step lengths poorly determined from the GNSS ({calibration['source']}): "
-                   f"scale 1-sigma {100.0 * model.scale_sigma:.1f} % (above "
-                   f"{100.0 * SCALE_SIGMA_LIMIT:g} %); a longer walk with GNSS, or "
-                   "pdr.calibrate: none with pdr.coefficients"))
+        out.append(_finding(
+            steps, "step_length", "pdr_calibration",
+            f"step lengths poorly determined from the GNSS ({calibration['source']}): "
+            f"scale 1-sigma {100.0 * model.scale_sigma:.1f} % (above "
+            f"{100.0 * SCALE_SIGMA_LIMIT:g} %); a longer walk with GNSS, or "
+            "pdr.calibrate: none with pdr.coefficients"))
     return out
+
+
+def _swing_steps(steps: pdr.Steps) -> int:
+    """How many steps are of the swing mode (steps.csv ``mode``)."""
+    if steps.mode is None or len(steps) == 0:
+        return 0
+    return int(np.count_nonzero(np.asarray(steps.mode).astype(str) == "swing"))
 
 
 def _mostly_swing(steps: pdr.Steps) -> bool:
     """More than :data:`SWING_SHARE_OFFSET` of the steps are of the swing mode."""
-    if steps.mode is None or len(steps) == 0:
-        return False
-    return bool(np.count_nonzero(np.asarray(steps.mode).astype(str) == "swing")
-                > SWING_SHARE_OFFSET * len(steps))
+    return _swing_steps(steps) > SWING_SHARE_OFFSET * len(steps)
+
+
+def _finding(steps: pdr.Steps, channel: str, kind: str, detail: str):
+    """A finding of severity error over the walk (``insproc.integrity.events``)."""
+    from insproc.integrity.events import IntegrityEvent
+
+    return IntegrityEvent(sensor="pdr", channel=channel, t_start=float(steps.time[0]),
+                          t_end=float(steps.time[-1]), type=kind, severity="error",
+                          action="flagged", detail=detail)
 
 
 def _offset_findings(calibration: dict, steps: pdr.Steps, given: bool, findings: list,
@@ -475,11 +483,8 @@ def _offset_findings(calibration: dict, steps: pdr.Steps, given: bool, findings:
     that angle (a 245 m swinging walk: 65 m at its end).  One finding of severity error,
     type ``pdr_heading_offset``; none when the GNSS fit's own offset finding
     (:func:`_calibration_findings`) already says the offset is poorly determined."""
-    from insproc.integrity.events import IntegrityEvent
-
     n = len(steps)
-    mode = np.asarray(steps.mode if steps.mode is not None else np.full(n, "trunk")).astype(str)
-    n_swing = int(np.count_nonzero(mode == "swing"))
+    n_swing = _swing_steps(steps)
     if given or n == 0 or n_swing <= SWING_SHARE_OFFSET * n:
         return []
     if calibration.get("measured_heading_offset_deg") is not None:
@@ -494,14 +499,12 @@ def _offset_findings(calibration: dict, steps: pdr.Steps, given: bool, findings:
         why = "the GNSS covers too little of the walk for a fit"
     else:
         why = "the GNSS gave no walking direction to fit it to"
-    return [IntegrityEvent(
-        sensor="pdr", channel="heading", t_start=float(steps.time[0]),
-        t_end=float(steps.time[-1]), type="pdr_heading_offset", severity="error",
-        action="flagged",
-        detail=f"{n_swing} of {n} steps are of a swinging hand or a pocket (steps.csv mode "
-               f"swing), whose yaw is not along the walk, and the heading offset could not be "
-               f"learned: {why}; the track is headed by the device's yaw (offset 0); give "
-               f"pdr.heading_offset [deg] or a GNSS log")]
+    return [_finding(
+        steps, "heading", "pdr_heading_offset",
+        f"{n_swing} of {n} steps are of a swinging hand or a pocket (steps.csv mode "
+        f"swing), whose yaw is not along the walk, and the heading offset could not be "
+        f"learned: {why}; the track is headed by the device's yaw (offset 0); give "
+        f"pdr.heading_offset [deg] or a GNSS log")]
 
 
 def step_speeds(config: RunConfig, imu: ImuData, gnss: GnssData | None = None,

@@ -109,22 +109,28 @@ def test_a_negative_correlation_is_no_match(walk):
         abs(mirrored.offset - OFFSET_S) > 0.5, mirrored
 
 
-@pytest.mark.parametrize("seed", [22, 24])
-def test_the_sigma_covers_other_walks(tmp_path, seed):
-    """Other noise draws of the same walk: the error is within three of the estimator's own
-    sigmas (the 0.2 m/s velocity noise leaves about 28 ms RMS of scatter: seeds 21-30 gave
-    -45 .. +38 ms, 3 of 10 within 20 ms, with sigmas of 39-50 ms; seed 21 above is one of the
-    closer ones)."""
+def _estimate(tmp_path, scenario: str):
+    """Simulate ``scenario``, stamp the IMU OFFSET_S early, and estimate the offset."""
     from insproc.io.csv import read_gnss, read_imu
     from insproc.sensors.clock import imu_time_offset
 
-    (tmp_path / "walk.yaml").write_text(SCENARIO.replace("seed: 21", f"seed: {seed}"))
+    (tmp_path / "walk.yaml").write_text(scenario)
     res = invoke(["simulate", tmp_path / "walk.yaml", "-o", tmp_path / "sim", "--quiet"])
     assert res.exit_code == 0, res.output
     imu, g = read_imu(tmp_path / "sim" / "imu.csv"), read_gnss(tmp_path / "sim" / "gnss.csv")
     f_b, w_b = imu.as_rates()
     est = imu_time_offset(imu.time - OFFSET_S, w_b, f_b, g.time, g.L_a, g.lambda_a, g.v_ea_n)
     assert est.offset is not None and est.confidence >= 0.8, est
+    return est
+
+
+@pytest.mark.parametrize("seed", [22, 24])
+def test_the_sigma_covers_other_walks(tmp_path, seed):
+    """Other noise draws of the same walk: the error is within three of the estimator's own
+    sigmas (the 0.2 m/s velocity noise leaves about 28 ms RMS of scatter: seeds 21-30 gave
+    -45 .. +38 ms, 3 of 10 within 20 ms, with sigmas of 39-50 ms; seed 21 above is one of the
+    closer ones)."""
+    est = _estimate(tmp_path, SCENARIO.replace("seed: 21", f"seed: {seed}"))
     assert abs(est.offset - OFFSET_S) < 3.0 * est.sigma, est
     assert est.sigma < 0.1
 
@@ -153,19 +159,9 @@ def test_with_rtk_as_on_the_reported_walk(tmp_path, seed):
     """The walk of the report had RTK: with 2 cm positions and 0.05 m/s velocities at 4 Hz
     the offset is found within 20 ms on every noise draw (seeds 21-25: -4.9 .. +3.5 ms, RMS
     3.3 ms, sigmas 8-10 ms) and within three of its sigmas."""
-    from insproc.io.csv import read_gnss, read_imu
-    from insproc.sensors.clock import imu_time_offset
-
-    text = SCENARIO.replace("seed: 21", f"seed: {seed}").replace(
+    est = _estimate(tmp_path, SCENARIO.replace("seed: 21", f"seed: {seed}").replace(
         "sigma: [3, 3, 6], velocity_sigma: 0.2 m/s, fix: 1",
-        "sigma: [0.02, 0.02, 0.04], velocity_sigma: 0.05 m/s, fix: 4")
-    (tmp_path / "walk.yaml").write_text(text)
-    res = invoke(["simulate", tmp_path / "walk.yaml", "-o", tmp_path / "sim", "--quiet"])
-    assert res.exit_code == 0, res.output
-    imu, g = read_imu(tmp_path / "sim" / "imu.csv"), read_gnss(tmp_path / "sim" / "gnss.csv")
-    f_b, w_b = imu.as_rates()
-    est = imu_time_offset(imu.time - OFFSET_S, w_b, f_b, g.time, g.L_a, g.lambda_a, g.v_ea_n)
-    assert est.offset is not None and est.confidence >= 0.8, est
+        "sigma: [0.02, 0.02, 0.04], velocity_sigma: 0.05 m/s, fix: 4"))
     assert abs(est.offset - OFFSET_S) < min(TOL_S, 3.0 * est.sigma), est
 
 
