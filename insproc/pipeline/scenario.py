@@ -117,12 +117,27 @@ def _check_keys(d: Any, allowed, path: str) -> dict:
     return d
 
 
-def _q(d: dict, key: str, path: str, expect: str, default=None, positive=False, nonneg=False):
+#: Largest simulated log: the simulator holds about 1.6 kB per IMU sample (truth, sub-steps,
+#: sensor outputs) at once, so 5 million samples (7 h at 200 Hz) need about 8 GB.
+MAX_IMU_SAMPLES = 5_000_000
+#: Upper bounds of the scenario's quantities (beyond any real sensor or drive; they keep a
+#: typing error such as ``1e8 s`` from asking for terabytes before any check can run).
+MOST = {"duration": 1e6, "rate_Hz": {"imu": 10_000.0, "gnss": 100.0, "mag": 1000.0,
+                                     "odometry": 1000.0}, "count": 1_000_000}
+
+
+def _q(d: dict, key: str, path: str, expect: str, default=None, positive=False, nonneg=False,
+       most: float | None = None):
     value = d.get(key, default)
     if value is None:
         return None
     full = f"{path}.{key}"
     x = parse_quantity(value, expect=expect, default_unit=expect, key=full)
+    if not np.isfinite(x):
+        raise ConfigError(f"must be a finite number, got {value!r}", source=full)
+    if most is not None and x > most:
+        raise ConfigError(f"{value!r} is beyond the largest the simulator takes "
+                          f"({most:g} {expect})", source=full)
     if positive and not x > 0:
         raise ConfigError(f"must be > 0, got {value!r}", source=full)
     if nonneg and x < 0:
@@ -187,14 +202,15 @@ def _segment(item: Any, i: int) -> Segment:
     params = _check_keys(params or {}, SEGMENT_KEYS[kind], p)
     rate_unit = "m/s" if kind == "climb" else "rad/s"
     loops = params.get("loops", 1)
-    if not isinstance(loops, int) or isinstance(loops, bool) or loops < 1:
+    if not isinstance(loops, int) or isinstance(loops, bool) or not 1 <= loops <= MOST["count"]:
         raise ConfigError(f"loops must be a whole number >= 1, got {loops!r}", source=f"{p}.loops")
     steps = params.get("steps")
-    if steps is not None and (not isinstance(steps, int) or isinstance(steps, bool) or steps < 1):
+    if steps is not None and (not isinstance(steps, int) or isinstance(steps, bool)
+                              or not 1 <= steps <= MOST["count"]):
         raise ConfigError(f"steps must be a whole number >= 1, got {steps!r}", source=f"{p}.steps")
     return Segment(
         type=kind,
-        duration=_q(params, "duration", p, "s", positive=True),
+        duration=_q(params, "duration", p, "s", positive=True, most=MOST["duration"]),
         speed=_q(params, "speed", p, "m/s", nonneg=True),
         acceleration=_q(params, "acceleration", p, "m/s^2", positive=True),
         angle=_q(params, "angle", p, "deg") if "angle" in params else None,
@@ -316,7 +332,7 @@ def resolve_scenario(data: dict) -> Scenario:
         if fix not in (0, 1, 2, 4, 5):
             raise ConfigError(f"fix must be 0, 1, 2, 4 or 5, got {fix!r}", source="gnss.fix")
         gnss = GnssSimSpec(
-            rate=_q(g, "rate", "gnss", "Hz", 1.0, positive=True),
+            rate=_q(g, "rate", "gnss", "Hz", 1.0, positive=True, most=MOST["rate_Hz"]["gnss"]),
             time_offset=_q(g, "time_offset", "gnss", "s", 0.0),
             l_ba_b=_v(g, "lever_arm", "gnss", "m", default=[0.0, 0.0, 0.0]),
             sigma_r_n=_vec_or_scalar(g, "sigma", "gnss", "m", default=0.02),
@@ -342,7 +358,7 @@ def resolve_scenario(data: dict) -> Scenario:
         except (TypeError, ValueError):
             raise ConfigError("soft_iron is a 3x3 matrix of numbers", source="mag.soft_iron") from None
         mag = MagSimSpec(
-            rate=_q(m, "rate", "mag", "Hz", 10.0, positive=True),
+            rate=_q(m, "rate", "mag", "Hz", 10.0, positive=True, most=MOST["rate_Hz"]["mag"]),
             declination=_q(m, "declination", "mag", "deg", 0.0),
             inclination=_q(m, "inclination", "mag", "deg", 60.0),
             intensity=_q(m, "intensity", "mag", "uT", 50.0, positive=True),
@@ -355,7 +371,8 @@ def resolve_scenario(data: dict) -> Scenario:
     if data.get("odometry") is not None:
         o = _check_keys(data["odometry"], ("rate", "sigma", "scale_factor"), "odometry")
         odometry = OdometrySimSpec(
-            rate=_q(o, "rate", "odometry", "Hz", 10.0, positive=True),
+            rate=_q(o, "rate", "odometry", "Hz", 10.0, positive=True,
+                    most=MOST["rate_Hz"]["odometry"]),
             sigma=_q(o, "sigma", "odometry", "m/s", 0.05, nonneg=True),
             scale_factor=_q(o, "scale_factor", "odometry", "1", 0.0),
         )
@@ -371,7 +388,7 @@ def resolve_scenario(data: dict) -> Scenario:
         heading0=_q(start, "heading", "start", "deg", 0.0),
         speed0=_q(start, "speed", "start", "m/s", 0.0, nonneg=True),
         segments=segments, attitude=attitude,
-        imu_rate=_q(imu, "rate", "imu", "Hz", 100.0, positive=True),
+        imu_rate=_q(imu, "rate", "imu", "Hz", 100.0, positive=True, most=MOST["rate_Hz"]["imu"]),
         imu_kind=kind, imu_errors=errors, gnss=gnss, gnss_outlier_count=count,
         gnss_outlier_magnitude=magnitude, mag=mag, gait=gait, raw=data, odometry=odometry,
     )
@@ -379,13 +396,21 @@ def resolve_scenario(data: dict) -> Scenario:
         if gait is not None:
             if scen.speed0 != 0.0:
                 raise ValueError("a walk with a gait starts at rest (start.speed: 0)")
-            build_gait_profile(list(segments), gait, None, scen.t0, scen.heading0)
+            profile, _ = build_gait_profile(list(segments), gait, None, scen.t0, scen.heading0)
         else:
-            build_profile(list(segments), scen.t0, scen.speed0, scen.heading0)
+            profile = build_profile(list(segments), scen.t0, scen.speed0, scen.heading0)
     except ValueError as exc:
         msg = str(exc)
         idx = msg.split(" ", 2)[1] if msg.startswith("segment ") else None
         raise ConfigError(msg, source=f"segments[{idx}]" if idx is not None else "segments") from None
+    duration = profile.t_end - profile.t0
+    samples = duration * scen.imu_rate
+    if samples > MAX_IMU_SAMPLES:
+        raise ConfigError(
+            f"the scenario lasts {duration:.6g} s: {samples:.3g} IMU samples at "
+            f"{scen.imu_rate:g} Hz, more than the simulator holds ({MAX_IMU_SAMPLES:,}, about "
+            f"{MAX_IMU_SAMPLES * 1.6e3 / 1e9:.0f} GB)", source="segments",
+            hint="simulate a shorter scenario, or a lower imu.rate")
     return scen
 
 
