@@ -73,7 +73,7 @@ from insproc.pipeline.config import RunConfig
 from insproc.timeseries import GnssData, ImuData, MagData
 
 __all__ = ["align", "stationary_samples", "declination_for", "log_date", "no_heading_line", "heading_refusal",
-           "alignment_findings", "rest_thresholds"]
+           "alignment_findings", "tilt_findings", "rest_thresholds"]
 
 #: Longest time a track heading is carried back to a stationary start by the gyros [s].
 MAX_CARRY_S = 600.0
@@ -865,20 +865,60 @@ def heading_refusal(refusals: dict[str, str], source) -> AlignmentError:
     return AlignmentError(no_heading_line(refusals), source=source, hint=hint)
 
 
-def alignment_findings(record: dict) -> list:
+def alignment_findings(record: dict, platform: str | None = None) -> list:
     """What a user must see of an alignment record: no heading is a finding of severity
     error (:class:`insproc.integrity.events.IntegrityEvent`, type ``no_heading``, sensor
-    ``alignment``), its detail the line of :func:`no_heading_line`; else none."""
+    ``alignment``), its detail the line of :func:`no_heading_line`; a land platform levelled
+    on its side a warning (:func:`tilt_findings`); else none."""
     from insproc.integrity.events import IntegrityEvent
 
+    tilt = tilt_findings(record, platform)
     refusals = record.get("heading_refused")
     if record.get("yaw_deg") is not None or not refusals:
-        return []
+        return tilt
     t0, t1 = record["window"]
     return [IntegrityEvent(sensor="alignment", channel="yaw", t_start=t0, t_end=t1,
                            type="no_heading", severity="error", action="flagged",
                            detail=no_heading_line(refusals) + " (roll and pitch are recorded, "
-                           "yaw is null)")]
+                           "yaw is null)")] + tilt
+
+
+#: Platforms that stand on the ground while they align, and the largest roll or pitch they
+#: take there [deg]: a car on a 30 % slope pitches 17 deg, a robot on a steep ramp or a
+#: kerb about 30; a levelling beyond 60 deg is the IMU's axes, not the ground.
+LAND_PLATFORMS = ("car", "robot", "rover")
+LAND_TILT_DEG = 60.0
+
+
+def tilt_findings(record: dict, platform: str | None, *, constrained: bool = False) -> list:
+    """A land platform levelled on its side or nose: the IMU's axes are not the vehicle's.
+
+    A car, robot or rover at rest has its z axis within :data:`LAND_TILT_DEG` of the local
+    vertical; a levelling beyond that (an IMU mounted on its side, a ROS driver's axes read
+    as FRD) makes the attitude, and with it every vehicle constraint, that of the sensor
+    case.  Returns one :class:`insproc.integrity.events.IntegrityEvent` (type ``imu_axes``,
+    sensor ``alignment``): severity error when ``constrained`` (NHC or odometry use the body
+    axes as the vehicle's), else warning; none for other platforms or a plausible tilt."""
+    from insproc.integrity.events import IntegrityEvent
+
+    roll, pitch = record.get("roll_deg"), record.get("pitch_deg")
+    if platform not in LAND_PLATFORMS or roll is None or pitch is None or \
+            max(abs(roll), abs(pitch)) <= LAND_TILT_DEG:
+        return []
+    phi, theta = np.radians(roll), np.radians(pitch)
+    # the body axis closest to the local vertical (down): the third row of C_n_b (Groves eq. 2.22)
+    down_b = np.array([-np.sin(theta), np.sin(phi) * np.cos(theta), np.cos(phi) * np.cos(theta)])
+    i = int(np.argmax(np.abs(down_b)))
+    axis = ("+" if down_b[i] > 0 else "-") + "xyz"[i]
+    t0, t1 = record.get("window") or (None, None)
+    return [IntegrityEvent(
+        sensor="alignment", channel="attitude", t_start=t0, t_end=t1, type="imu_axes",
+        severity="error" if constrained else "warning", action="flagged",
+        detail=f"the IMU levels at roll {roll:.1f} deg, pitch {pitch:.1f} deg at rest: a "
+               f"{platform} does not stand on its side; its {axis} axis points down, so the "
+               "IMU's axes are not the vehicle's (x forward, y right, z down): give "
+               "imu.format.axes (the sensor axes' directions in the vehicle, e.g. RUB)"
+               + (" or the vehicle constraints use the sensor case" if constrained else ""))]
 
 
 def _track_velocities(gnss: GnssData | None,

@@ -489,6 +489,12 @@ def run_findings(config: RunConfig, result: RunResult, input_events, solution_ev
     from insproc.integrity.guard import check_left_out, guard_findings, input_summaries
 
     findings = input_summaries(input_events)
+    alignment = (result.info.get("initial_state") or {}).get("alignment")
+    if alignment is not None:           # an IMU on its side: the vehicle's attitude is not it
+        from insproc.pipeline.align import tilt_findings
+
+        findings += tilt_findings(alignment, config.raw.get("platform"),
+                                  constrained=bool(config["nhc.enabled"] or config.raw.get("odometry")))
     findings += check_left_out(result.stats.get("inputs_left_out") or {}, input_events,
                                thresholds=guard_thresholds(config)) if config["integrity.guard"] else []
     findings += input_summaries(e for e in solution_events if e.severity == "error")

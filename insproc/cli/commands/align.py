@@ -68,4 +68,4 @@ def align_command(ctx: click.Context, config: str | None, output_dir: str, overw
         yaw = "null" if record["yaw_deg"] is None else f"{record['yaw_deg']:.3f}"
         click.echo(f"roll {record['roll_deg']:.3f}, pitch {record['pitch_deg']:.3f}, "
                    f"yaw {yaw} deg ({'; '.join(record['method'])})")
-    finish_with_findings(ctx, checked.findings + list(alignment_findings(record)))
+    finish_with_findings(ctx, checked.findings + list(alignment_findings(record, cfg.raw.get("platform"))))
