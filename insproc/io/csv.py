@@ -11,10 +11,11 @@ converts back to exactly the same SI value).
 Input handling
 --------------
 - The path ``-`` is standard input (read) or standard output (write).
-- Gzip-compressed input is recognised by its magic bytes, whatever the file name, and
-  decompressed as a stream with a hard cap on the decompressed size
-  (:data:`MAX_DECOMPRESSED_BYTES`, or the ``max_bytes`` argument), so that a gzip bomb is a
-  :class:`~insproc.errors.DataError`.  The same cap applies to uncompressed input.
+- Gzip- and zstd-compressed input is recognised by its magic bytes, whatever the file name,
+  and decompressed as a stream; the bytes read are bounded by what the file can hold and by a
+  ceiling (:mod:`insproc.io.limits`: ``input.max_bytes``, or the lower ``max_bytes``
+  argument), so that a compression bomb, a sparse file or a device is a
+  :class:`~insproc.errors.DataError`.
 - A UTF-8 byte-order mark, CRLF line endings, blank lines, whitespace around header names and
   cells and double-quoted cells are accepted; comment lines (``ColumnMap.comment``) may appear
   anywhere.
@@ -44,9 +45,6 @@ import logging
 import math
 import os
 import re
-import stat
-import sys
-import zlib
 from array import array
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -57,6 +55,7 @@ import numpy as np
 from insproc.attitude import dcm_to_euler, euler_to_dcm
 from insproc.errors import ConfigError, DataError, InsprocError
 from insproc.io.atomic import atomic_write
+from insproc.io.limits import DEFAULT_MAX_BYTES, MAX_LINE_BYTES, read_input
 from insproc.io.columnmap import (
     GNSS_FIELDS,
     IMU_FIELDS,
@@ -90,15 +89,12 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 
-#: Hard cap on the (decompressed) size of one input [bytes]; override with ``max_bytes``.
-MAX_DECOMPRESSED_BYTES = 8 * 1024**3
-#: Longest accepted line [bytes].
-MAX_LINE_BYTES = 1 << 20
+#: Default cap on the (decompressed) size of one input [bytes] (:mod:`insproc.io.limits`).
+MAX_DECOMPRESSED_BYTES = DEFAULT_MAX_BYTES
 #: Most columns accepted in one file.
 MAX_COLUMNS = 10_000
 
 STDIO = "-"
-_GZIP_MAGIC = b"\x1f\x8b"
 _BOM = b"\xef\xbb\xbf"
 _CHUNK = 1 << 20
 _BLANK_RUN = re.compile(rb"[ \t\r\n]*\n")
@@ -138,139 +134,10 @@ def _source_name(path: Any) -> str:
     return "<stdin>" if str(path) == STDIO else str(path)
 
 
-def _too_big(source: str, max_bytes: int, what: str = "data") -> DataError:
-    return DataError(
-        f"{what} exceed the limit of {max_bytes} bytes", source,
-        hint="pass a larger max_bytes if the file is genuine",
-    )
-
-
-def _read_stream(first: bytes, stream: Any, max_bytes: int, source: str) -> bytes:
-    """Rest of a binary stream after ``first``, at most ``max_bytes`` in total."""
-    chunks = [first]
-    total = len(first)
-    while True:
-        chunk = stream.read(_CHUNK)
-        if not chunk:
-            break
-        if isinstance(chunk, str):
-            chunk = chunk.encode("utf-8", "surrogateescape")
-        total += len(chunk)
-        if total > max_bytes:
-            raise _too_big(source, max_bytes)
-        chunks.append(chunk)
-    return b"".join(chunks)
-
-
-def _gunzip(first: bytes, stream: Any, max_bytes: int, source: str) -> bytes:
-    """Decompress a (possibly multi-member) gzip stream, never more than ``max_bytes``."""
-    out: list[bytes] = []
-    total = 0
-    decomp = zlib.decompressobj(wbits=31)
-    member_open = True
-    buf = first
-    exhausted = False
-
-    def more() -> bytes:
-        nonlocal exhausted
-        chunk = b"" if exhausted else stream.read(_CHUNK)
-        if not chunk:
-            exhausted = True
-        return chunk
-
-    while True:
-        if member_open:
-            if not buf:
-                buf = more()
-                if not buf:
-                    break
-            try:
-                piece = decomp.decompress(buf, _CHUNK)
-            except zlib.error as exc:
-                raise DataError(
-                    f"not a valid gzip file ({exc})", source,
-                    hint="the file starts like gzip but cannot be decompressed",
-                ) from None
-            total += len(piece)
-            if total > max_bytes:
-                raise _too_big(source, max_bytes, "decompressed data")
-            out.append(piece)
-            if decomp.eof:
-                member_open = False
-                buf = decomp.unused_data
-            else:
-                buf = decomp.unconsumed_tail
-            continue
-        # between members: skip zero padding, expect another member or the end
-        buf = buf.lstrip(b"\x00")
-        while len(buf) < 2:
-            chunk = more()
-            if not chunk:
-                break
-            buf = (buf + chunk).lstrip(b"\x00")
-        if not buf:
-            break
-        if buf[:2] != _GZIP_MAGIC:
-            raise DataError("unexpected data after the end of the gzip stream", source,
-                            hint="the file may be corrupt or not a single gzip file")
-        decomp = zlib.decompressobj(wbits=31)
-        member_open = True
-    if member_open:
-        raise DataError("gzip data are truncated", source,
-                        hint="the file is incomplete; copy or download it again")
-    return b"".join(out)
-
-
-def _load(path: Any, max_bytes: int) -> tuple[str, bytes]:
-    """(source name, decompressed bytes) of a path or ``-`` (standard input)."""
-    source = _source_name(path)
-    if not isinstance(max_bytes, int) or max_bytes < 0:
-        raise ValueError(f"max_bytes must be a non-negative int, not {max_bytes!r}")
-    if str(path) == STDIO:
-        if sys.stdin is None:
-            raise DataError("standard input is not available", source)
-        stream = getattr(sys.stdin, "buffer", sys.stdin)
-        try:
-            return source, _read_opened(stream, max_bytes, source, None)
-        except OSError as exc:
-            raise DataError(f"cannot read standard input: {exc.strerror or exc}", source) from None
-    try:
-        handle = open(path, "rb")
-    except FileNotFoundError:
-        raise DataError(f"file {source!r} not found", source,
-                        hint="check the path and the working directory") from None
-    except IsADirectoryError:
-        raise DataError(f"{source!r} is a directory, not a file", source,
-                        hint="give the path of a CSV file") from None
-    except PermissionError:
-        raise DataError(f"permission denied reading {source!r}", source,
-                        hint="check the file's permissions") from None
-    except OSError as exc:
-        raise DataError(f"cannot open {source!r}: {exc.strerror or exc}", source) from None
-    try:
-        with handle:
-            info = os.fstat(handle.fileno())
-            size = info.st_size if stat.S_ISREG(info.st_mode) else None
-            return source, _read_opened(handle, max_bytes, source, size)
-    except OSError as exc:
-        raise DataError(f"cannot read {source!r}: {exc.strerror or exc}", source) from None
-
-
-def _read_opened(stream: Any, max_bytes: int, source: str, size: int | None) -> bytes:
-    first = stream.read(2)
-    if isinstance(first, str):
-        first = first.encode("utf-8", "surrogateescape")
-    if first[:2] == _GZIP_MAGIC:
-        return _gunzip(first, stream, max_bytes, source)
-    if size is None:
-        return _read_stream(first, stream, max_bytes, source)
-    if size > max_bytes:
-        raise _too_big(source, max_bytes)
-    stream.seek(0)
-    data = stream.read()  # a regular file: one read of the known size, no copies
-    if len(data) > max_bytes:
-        raise _too_big(source, max_bytes)
-    return data
+def _load(path: Any, max_bytes: int | None = None) -> tuple[str, bytes]:
+    """(source name, decompressed bytes) of a path or ``-`` (standard input), read under the
+    limits of :mod:`insproc.io.limits` (``max_bytes``: a lower ceiling)."""
+    return read_input(path, max_bytes, "CSV file")
 
 
 # ============================================================================================
@@ -786,7 +653,7 @@ _RECORD_FIELDS = {"imu": (IMU_FIELDS, "imu.format", "IMU"), "gnss": (GNSS_FIELDS
 
 def record_lines(path: Any, column_map: ColumnMap | Mapping[str, Any] | None, kind: str,
                  unread: Mapping[int, int] | None = None,
-                 max_bytes: int = MAX_DECOMPRESSED_BYTES) -> np.ndarray:
+                 max_bytes: int | None = None) -> np.ndarray:
     """The physical line of each record of a CSV log, counted as the readers count them
     (blank and comment lines are not records).
 
@@ -836,7 +703,7 @@ def _prepare(path: Any, column_map: ColumnMap | Mapping[str, Any] | None, key: s
 
 def read_imu(
     path: str | os.PathLike[str], column_map: ColumnMap | Mapping[str, Any] | None = None, *,
-    max_bytes: int = MAX_DECOMPRESSED_BYTES,
+    max_bytes: int | None = None,
 ) -> ImuData:
     """Read IMU samples (rates or increments).
 
@@ -872,7 +739,7 @@ def read_imu(
 
 def read_gnss(
     path: str | os.PathLike[str], column_map: ColumnMap | Mapping[str, Any] | None = None, *,
-    max_bytes: int = MAX_DECOMPRESSED_BYTES,
+    max_bytes: int | None = None,
 ) -> GnssData:
     """Read GNSS antenna solutions.
 
@@ -912,7 +779,7 @@ def read_gnss(
 
 def read_mag(
     path: str | os.PathLike[str], column_map: ColumnMap | Mapping[str, Any] | None = None, *,
-    max_bytes: int = MAX_DECOMPRESSED_BYTES,
+    max_bytes: int | None = None,
 ) -> MagData:
     """Read magnetometer samples.
 
@@ -950,7 +817,7 @@ def odometry_fields(table: _Table) -> list[_Field]:
 
 def read_odometry(
     path: str | os.PathLike[str], column_map: ColumnMap | Mapping[str, Any] | None = None, *,
-    max_bytes: int = MAX_DECOMPRESSED_BYTES,
+    max_bytes: int | None = None,
 ) -> OdometryData:
     """Read wheel odometry: the vehicle frame's velocity (``odometry.csv``).
 
@@ -987,7 +854,7 @@ def _trajectory_convert(raw: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 def read_trajectory(
-    path: str | os.PathLike[str], *, max_bytes: int = MAX_DECOMPRESSED_BYTES
+    path: str | os.PathLike[str], *, max_bytes: int | None = None
 ) -> Trajectory:
     """Read a trajectory (an insproc output, or a reference/truth in the same layout).
 

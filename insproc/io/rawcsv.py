@@ -439,7 +439,7 @@ def _read(path: Any, column_map: Any, key: str, allowed: tuple[str, ...], what: 
 
 def read_imu_raw(path: str | os.PathLike[str],
                  column_map: ColumnMap | Mapping[str, Any] | None = None, *,
-                 max_bytes: int = MAX_DECOMPRESSED_BYTES) -> RawImu:
+                 max_bytes: int | None = None) -> RawImu:
     """IMU log as in the file (see the module docstring).
 
     Parameters
@@ -479,7 +479,7 @@ def _gnss_fields(table: _Table) -> list[_Field]:
 
 def read_gnss_raw(path: str | os.PathLike[str],
                   column_map: ColumnMap | Mapping[str, Any] | None = None, *,
-                  max_bytes: int = MAX_DECOMPRESSED_BYTES) -> RawGnss:
+                  max_bytes: int | None = None) -> RawGnss:
     """GNSS log as in the file (see the module docstring and :func:`read_imu_raw`)."""
     _, source, si, events = _read(path, column_map, "gnss.format", GNSS_FIELDS, "GNSS",
                                   max_bytes, _gnss_fields, "gnss")
@@ -495,7 +495,7 @@ def read_gnss_raw(path: str | os.PathLike[str],
 
 def read_mag_raw(path: str | os.PathLike[str],
                  column_map: ColumnMap | Mapping[str, Any] | None = None, *,
-                 max_bytes: int = MAX_DECOMPRESSED_BYTES) -> RawMag:
+                 max_bytes: int | None = None) -> RawMag:
     """Magnetometer log as in the file, flux density in tesla (see :func:`read_imu_raw`)."""
     cm, source, si, events = _read(
         path, column_map, "mag.format", MAG_FIELDS, "magnetometer", max_bytes,

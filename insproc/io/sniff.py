@@ -135,7 +135,7 @@ def _sniff_delimiter(sample: list[str]) -> tuple[str, int]:
     return best, best_n
 
 
-def read_table(path: str | os.PathLike[str], *, max_bytes: int = MAX_DECOMPRESSED_BYTES
+def read_table(path: str | os.PathLike[str], *, max_bytes: int | None = None
                ) -> Table:
     """Read a delimited text log of unknown layout as a numeric table (module docstring).
 

@@ -244,7 +244,7 @@ def test_gzip_bomb_is_capped(tmp_path):
     bomb = tmp_path / "bomb.csv"
     # 64 MiB of zeros compress to ~64 KiB; the header would promise nothing useful
     compressor = zlib.compressobj(9, zlib.DEFLATED, 31)
-    chunk = b"0" * (1 << 20)
+    chunk = (b"0" * 1023 + b"\n") * 1024
     bomb.write_bytes(b"".join([compressor.compress(chunk) for _ in range(64)]) + compressor.flush())
     assert bomb.stat().st_size < 1 << 20
     with pytest.raises(DataError) as info:
@@ -539,7 +539,9 @@ def test_permission_denied(tmp_path, monkeypatch):
     def denied(*args, **kwargs):
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(csv_io, "open", denied, raising=False)
+    import insproc.io.limits as limits
+
+    monkeypatch.setattr(limits, "open", denied, raising=False)
     with pytest.raises(DataError) as info:
         read_imu(path)
     assert "permission denied" in info.value.message and info.value.source == str(path)
