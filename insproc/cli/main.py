@@ -5,11 +5,17 @@ stderr, ``insproc: error: <file>:<line>: <message> (<hint>)``, with exit status 
 that finishes with findings of severity error (insproc.cli.common.finish_with_findings)
 prints one ``insproc: warning:`` line each and exits with 1.  Anything else is a bug: the
 traceback is shown (exit status 1).
+
+An interrupt (Ctrl-C, SIGINT) prints ``insproc: interrupted`` and exits with 130; SIGTERM is
+turned into :class:`Terminated`, a ``KeyboardInterrupt``, so that it takes the same clean-up
+path (staged outputs removed, the earlier outputs left as they were), then prints
+``insproc: terminated`` and exits with 143 (128 + 15).
 """
 
 from __future__ import annotations
 
 import logging
+import signal
 import sys
 
 import click
@@ -34,6 +40,24 @@ COMMANDS = {
     "smooth": "insproc.cli.commands.smooth:smooth_command",
     "report": "insproc.cli.commands.report:report_command",
 }
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread where the signal found it."""
+
+
+def _on_sigterm(signum, _frame) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)     # once: the clean-up runs undisturbed
+    raise Terminated()
+
+
+def handle_sigterm():
+    """SIGTERM raises :class:`Terminated` in the main thread; returns the handler it
+    replaced (None elsewhere: only the main thread can set one)."""
+    try:
+        return signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:      # not the main thread
+        return None
 
 
 def _show_versions(ctx: click.Context, _param: click.Parameter, value: bool) -> None:
@@ -67,6 +91,7 @@ class InsprocGroup(click.Group):
         return getattr(module, attr)
 
     def invoke(self, ctx: click.Context):
+        previous = handle_sigterm()
         try:
             return super().invoke(ctx)
         except InsprocError as exc:
@@ -76,9 +101,15 @@ class InsprocGroup(click.Group):
             where = f"{exc.filename}: " if exc.filename else ""
             click.echo(f"insproc: error: {where}{exc.strerror or exc}", err=True)
             ctx.exit(2)
+        except Terminated:
+            click.echo("insproc: terminated", err=True)
+            ctx.exit(143)
         except KeyboardInterrupt:
             click.echo("insproc: interrupted", err=True)
             ctx.exit(130)
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
 
 
 @click.group(cls=InsprocGroup, context_settings={"help_option_names": ["-h", "--help"]})

@@ -1,7 +1,8 @@
 """Atomic file writes: write to a temporary name beside the target, rename on success.
 
 A reader never sees a half-written output, and a failed run leaves no partial file behind:
-the data go to ``.<name>.tmp-XXXXXX`` in the target's directory, are flushed and fsynced,
+the data go to ``.<name>.tmp-insproc-<pid>-XXXXXX`` in the target's directory (the pid lets a
+later command recognise the file of a dead process: :mod:`insproc.io.outputs`), are flushed and fsynced,
 and :func:`os.replace` moves them onto the target only when the ``with`` block completes.
 On any exception (including ``KeyboardInterrupt``) the temporary file is deleted and the
 exception propagates; an existing target is left untouched.
@@ -24,9 +25,67 @@ from typing import IO, Any
 
 from insproc.errors import DataError
 
-__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text"]
+__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text", "exchange", "temp_tag"]
 
 STDIO = "-"
+
+
+def temp_tag() -> str:
+    """``insproc-<pid>-``: the part of every temporary name that names its process."""
+    return f"insproc-{os.getpid()}-"
+
+
+def _renameat2():
+    """libc's ``renameat2`` (Linux, glibc 2.28 or later), or None."""
+    global _RENAMEAT2
+    if _RENAMEAT2 is None:
+        _RENAMEAT2 = False
+        if sys.platform.startswith("linux"):
+            try:
+                import ctypes
+
+                libc = ctypes.CDLL(None, use_errno=True)
+                fn = libc.renameat2
+                fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p,
+                               ctypes.c_uint]
+                fn.restype = ctypes.c_int
+                _RENAMEAT2 = fn
+            except (OSError, AttributeError):
+                pass
+    return _RENAMEAT2 or None
+
+
+_RENAMEAT2 = None
+_AT_FDCWD = -100
+_RENAME_EXCHANGE = 2
+
+
+def exchange(a: str | os.PathLike[str], b: str | os.PathLike[str]) -> bool:
+    """Swap two existing paths in one atomic step (Linux ``renameat2(RENAME_EXCHANGE)``).
+
+    Returns
+    -------
+    bool
+        True when swapped; False when the platform or the file system cannot (no
+        ``renameat2``, ``ENOSYS``, ``EINVAL``): nothing was changed, the caller renames.
+
+    Raises
+    ------
+    OSError
+        Any other failure of the call (a path missing, permissions, another file system).
+    """
+    fn = _renameat2()
+    if fn is None:
+        return False
+    import ctypes
+    import errno
+
+    if fn(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(err, os.strerror(err), str(a), None, str(b))
 
 
 def _new_file_mode(target: Path) -> int:
@@ -129,7 +188,7 @@ def atomic_write(
         raise _write_error(target, IsADirectoryError(21, "Is a directory"))
     directory = target.parent
     try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.tmp-", dir=directory)
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.tmp-{temp_tag()}", dir=directory)
     except OSError as exc:
         raise _write_error(target, exc) from None
     tmp = Path(tmp_name)
