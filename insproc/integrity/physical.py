@@ -1,30 +1,106 @@
-"""Physical plausibility of a log's quantities before a run: is it an accelerometer on Earth?
+"""Physical plausibility of a log's quantities before a run: is it a navigation log in SI units?
 
-An IMU on or near the Earth's surface measures a specific force whose magnitude is close to
-gravity most of the time: at rest exactly so, and moving with a land vehicle, a walker, a
-ship or an aircraft in ordinary flight within a few tenths of g of it (Groves 2015 sec.
-II: the specific force is the acceleration less gravity).  The median magnitude over the
-log is therefore within [0.5 g, 2 g] for any real log, and a median outside is not a
-navigation log in SI units: an accelerometer in g read as m/s^2 (the median is 1), in
-mg (1000), or no accelerometer data at all (zero).  The run refuses such a log with one
-line naming the file and the likely cause, instead of failing later inside the alignment
-or producing a trajectory from a wrong scale.
+One module for ``insproc run`` and ``insproc check`` (and every command that reads an IMU):
+:func:`check_physical` refuses what no run can use (a :class:`~insproc.errors.DataError`, one
+line, exit status 2 in both) and returns as findings what a run would process but flag
+(:class:`~insproc.integrity.events.IntegrityEvent` of severity ``error``: exit status 1 in
+both).  Every message names the config key that fixes it.
+
+Refusals
+--------
+no IMU samples
+    an MCAP or bag whose IMU topic holds no message; fewer than two IMU samples (inside the
+    processing window): there is nothing to integrate.
+time units
+    the sample interval of an IMU lies between 1e-4 s and 1 s (1 Hz .. 10 kHz); a median
+    interval above :data:`MAX_INTERVAL_S` (2 s) or below :data:`MIN_INTERVAL_S` (10 us), or
+    a span above :data:`MAX_SPAN_S` (1e7 s, 116 days), is a time column in another unit:
+    milliseconds read as seconds make a 100 Hz log a 0.1 Hz one (intervals of 10 s),
+    nanoseconds intervals of 1e7 s and a span of 1e9 s or more.  The unit whose scale gives
+    a rate of 1 Hz .. 10 kHz is named (``imu.format`` ``units: {time: ms}``).
+specific force
+    an IMU on or near the Earth's surface measures a specific force whose magnitude is close
+    to gravity most of the time: at rest exactly so, and moving with a land vehicle, a walker,
+    a ship or an aircraft in ordinary flight within a few tenths of g of it (Groves 2015 sec.
+    II: the specific force is the acceleration less gravity).  The median magnitude over the
+    log is therefore within [0.5 g, 2 g] for any real log; outside, the accelerometer is in
+    g read as m/s^2 (the median is 1), in mg (1000), or reads zero
+    (:func:`check_specific_force`).
+angular rate at rest
+    at rest a gyro triad measures the Earth rate, 7.29e-5 rad/s (Groves 2015 eq. 37), plus
+    its bias: over the log's stationary samples (the ``zupt.*`` detector with a 10 deg/s
+    rate threshold) the mean magnitude is within ``|omega_ie| + 3 sqrt(3) bias_sd`` of the
+    grade (Groves 2015 Table 2; the consumer grade's 200 deg/h when none is configured).
+    A mean beyond that bound that falls within it once divided by 180/pi (57.3) is a gyro in
+    deg/s read as rad/s: a tactical IMU at rest reads 15-70 deg/h, read so 0.25-1.2 deg/s as
+    rad/s, i.e. 850-4000 deg/h.  Moving, a rate read so is beyond the grade's range
+    (``imu.errors`` gyroscope ``range``, Groves 2015 Table 1) or the platform's envelope
+    (:data:`insproc.integrity.solution.ENVELOPES`: 180 deg/s for a car) on the 99.9th
+    percentile, where the rates divided by 57.3 are not: also refused.
+GNSS sigmas
+    a position or velocity sigma of the GNSS log that is zero, negative or infinite (NaN
+    means "not given": the configured sigma is used): the first one is named with its line.
+GNSS overlap
+    a GNSS log none of whose epochs lies within 1 s of the IMU's span: both spans are named
+    (``imu.time_offset``, ``*.format`` ``time`` offsets put them on one clock).
+
+Findings
+--------
+sample rate
+    a strapdown integrates the sampled rates; the motion between samples must be slow
+    against the interval.  Groves' book (sec. 5.5) puts the attitude, velocity and position
+    update of a vehicle's strapdown at 50 to 200 Hz; below :data:`MIN_RATE_HZ` of the platform
+    (50 Hz for a car, an aircraft, a robot or no platform; 100 Hz foot-mounted, whose stance
+    phases last 0.2 s; 25 Hz on a walker's body or in the hand; 10 Hz on a ship), a run
+    finishes but its trajectory is suspect.  On the simulated car drive of
+    tests/cli/test_check_agrees.py (a 90 deg turn at 10 deg/s) with 1 Hz GNSS the run keeps
+    the solution to the GNSS at 1 Hz, but between fixes the 1 Hz strapdown is off by metres.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from insproc.errors import DataError
+from insproc.integrity.events import IntegrityEvent
 from insproc.timeseries import ImuData
 from insproc.units import G0
 
-__all__ = ["SPECIFIC_FORCE_RANGE", "check_specific_force"]
+__all__ = ["SPECIFIC_FORCE_RANGE", "MIN_RATE_HZ", "MAX_INTERVAL_S", "MIN_INTERVAL_S",
+           "MAX_SPAN_S", "check_specific_force", "check_imu_samples", "check_time_units",
+           "check_angular_rate", "check_sample_rate", "check_gnss_sigmas", "check_overlap",
+           "check_physical"]
 
 #: The median specific-force magnitude of a real log, as a range in units of G0.
 SPECIFIC_FORCE_RANGE = (0.5, 2.0)
 #: Units a median outside the range may come from: (name, one unit in m/s^2).
 _LIKELY_UNITS = (("g", G0), ("mg", G0 * 1e-3), ("Gal", 0.01))
+
+#: Median IMU sample intervals beyond these are a time column in another unit [s].
+MAX_INTERVAL_S = 2.0
+MIN_INTERVAL_S = 1e-5
+#: An IMU log spanning more than this is a time column in another unit [s] (116 days).
+MAX_SPAN_S = 1e7
+#: Time units a time column may be in, for the hint: (name, one unit in s).
+_TIME_UNITS = (("ms", 1e-3), ("us", 1e-6), ("ns", 1e-9), ("s", 1.0))
+#: Plausible IMU sample intervals [s] (10 kHz .. 1 Hz), for naming a time unit.
+_PLAUSIBLE_INTERVAL_S = (1e-4, 1.0)
+
+#: Lowest IMU rate for the strapdown per platform preset (configs/platforms) [Hz]; below it
+#: a run is flagged.  Other platforms and none: :data:`DEFAULT_MIN_RATE_HZ`.
+MIN_RATE_HZ = {"car": 50.0, "aircraft": 50.0, "robot": 50.0, "rover": 50.0, "ship": 10.0,
+               "pedestrian-foot": 100.0, "pedestrian-body": 25.0, "pedestrian-handheld": 25.0}
+DEFAULT_MIN_RATE_HZ = 50.0
+
+#: Angular-rate threshold of the rest detector of the gyro check [rad/s]: a gyro in deg/s
+#: read as rad/s at rest stays below it.
+_REST_GYRO_THRESHOLD = np.radians(10.0)
+#: Fewest stationary samples (in seconds) the rest test needs [s].
+_MIN_REST_S = 2.0
+#: Radians per degree, the factor of a gyro in deg/s read as rad/s.
+_DEG = np.pi / 180.0
 
 
 def check_specific_force(imu: ImuData) -> float:
@@ -60,3 +136,285 @@ def check_specific_force(imu: ImuData) -> float:
     raise DataError(f"the median specific force is {median:.4g} m/s^2, not gravity "
                     f"({G0:.2f} m/s^2 within {lo:g}..{hi:g} g): {cause}",
                     source=imu.source, hint=hint)
+
+
+def check_imu_samples(imu: ImuData | None, *, file=None, topic: str | None = None,
+                      start: float | None = None, end: float | None = None) -> ImuData:
+    """The IMU log inside the processing window [start, end]; DataError when there is no IMU
+    log (an MCAP or bag whose IMU topic holds no message: ``imu`` None for ``file``) or fewer
+    than two samples inside the window."""
+    if imu is None:
+        where = f" (topic {topic})" if topic else ""
+        raise DataError(f"the log has no IMU messages{where}", source=None if file is None
+                        else str(file), hint="name the topic of the IMU messages (imu.topic) or "
+                                             "give an IMU log (imu.file)")
+    inside = imu.between(start, end) if (start is not None or end is not None) else imu
+    if len(inside) < 2:
+        span = (f"the IMU log covers {imu.time[0]:.3f} .. {imu.time[-1]:.3f} s" if len(imu)
+                else "the IMU log has no samples")
+        raise DataError(
+            "fewer than two IMU samples inside the processing window "
+            f"[{start if start is not None else '-inf'}, {end if end is not None else 'inf'}] s "
+            f"({span})", source=imu.source,
+            hint="check time.start / time.end against the log's time base" if len(imu) >= 2
+            else "an IMU log needs at least two samples")
+    return inside
+
+
+def _time_unit_hint(dt: float) -> str:
+    """The hint of a time column whose median interval ``dt`` [s] is implausible."""
+    lo, hi = _PLAUSIBLE_INTERVAL_S
+    for name, unit in _TIME_UNITS:
+        if lo <= dt * unit <= hi and unit != 1.0:
+            return (f"a time column in {name} read as s? set imu.format units: {{time: {name}}}"
+                    f" ({1.0 / (dt * unit):.4g} Hz then)")
+    if dt < lo:
+        return "a time column in s read in a smaller unit? check imu.format units: {time: ...}"
+    return "check the time column and its unit (imu.format units: {time: ...})"
+
+
+def check_time_units(imu: ImuData) -> float:
+    """The median sample interval of ``imu`` [s]; DataError when the intervals or the span
+    are no IMU's in seconds (a time column in ms, us or ns read as s)."""
+    t = np.asarray(imu.time, dtype=float)
+    t = t[np.isfinite(t)]
+    dt_all = np.diff(t)
+    dt_all = dt_all[dt_all > 0]
+    if dt_all.size == 0:
+        return float("nan")
+    dt = float(np.median(dt_all))
+    span = float(t[-1] - t[0])
+    if dt > MAX_INTERVAL_S or dt < MIN_INTERVAL_S:
+        raise DataError(f"the IMU samples are {dt:.4g} s apart (median; {1.0 / dt:.4g} Hz), no "
+                        f"IMU's rate ({1.0 / MAX_INTERVAL_S:g} Hz .. {1.0 / MIN_INTERVAL_S:g} Hz)",
+                        source=imu.source, hint=_time_unit_hint(dt))
+    if span > MAX_SPAN_S:
+        raise DataError(f"the IMU log spans {span:.4g} s ({span / 86400.0:.4g} days), more than "
+                        f"{MAX_SPAN_S:g} s", source=imu.source, hint=_time_unit_hint(dt))
+    return dt
+
+
+def _gyro_rest_bound(spec, sigmas: float) -> float:
+    """Largest mean |omega_ib_b| of a gyro triad at rest that is a gyro of ``spec`` in rad/s
+    [rad/s]: the Earth rate plus the fixed bias and ``sigmas`` times the bias 1-sigma
+    (run-to-run and in-run) on each axis."""
+    from insproc.earth import OMEGA_IE
+
+    fixed = float(np.linalg.norm(np.broadcast_to(np.asarray(spec.gyro_bias, float), (3,))))
+    sd = np.broadcast_to(np.asarray(spec.gyro_bias_sd, float), (3,))
+    gm = np.broadcast_to(np.asarray(spec.gyro_bias_gm_sd, float), (3,))
+    return OMEGA_IE + fixed + sigmas * float(np.linalg.norm(np.sqrt(sd ** 2 + gm ** 2)))
+
+
+def check_angular_rate(imu: ImuData, config=None, *, spec=None, gnss=None,
+                       platform: str | None = None) -> None:
+    """DataError when the gyros are in deg/s read as rad/s.
+
+    At rest (with an IMU spec): the mean rate over the stationary samples beyond the Earth
+    rate plus the bias the guard allows (``integrity.guard_bias_sigmas``, 15, times the
+    spec's bias 1-sigma), but within it divided by 57.3.  Without a spec nothing is concluded
+    at rest: an uncalibrated MEMS gyro may read several deg/s there.  Moving: the 99th
+    percentile of |omega_ib_b| beyond the platform's envelope or the grade's range (no
+    gyro outputs beyond its range), but within them divided by 57.3."""
+    from insproc.integrity.solution import ENVELOPES
+
+    f_b, w_b = imu.as_rates()
+    ok = np.isfinite(w_b).all(axis=1) & np.isfinite(f_b).all(axis=1)
+    if np.count_nonzero(ok) < 2:
+        return
+    dt = float(imu.sample_interval)
+    hint = "set imu.format units: {gyro: deg/s}"
+    if spec is not None:
+        rest = _rest_mask(imu, config, gnss) & ok
+        if np.count_nonzero(rest) * dt >= _MIN_REST_S:
+            sigmas = 15.0 if config is None else float(config["integrity.guard_bias_sigmas"])
+            rate = float(np.linalg.norm(np.mean(w_b[rest], axis=0)))
+            bound = _gyro_rest_bound(spec, sigmas)
+            if rate > bound and rate * _DEG <= bound:
+                raise DataError(
+                    f"at rest the gyros read {rate:.4g} rad/s ({np.degrees(rate) * 3600:.4g} "
+                    f"deg/h), {rate / 7.292115e-5:.0f}x the Earth rate and beyond the "
+                    f"{np.degrees(bound) * 3600:.3g} deg/h of the Earth rate and {sigmas:g} "
+                    f"sigma of the {spec.name} gyro bias: a gyro in deg/s read as rad/s "
+                    f"({rate:.4g} deg/s = {rate * 3600:.4g} deg/h)", source=imu.source,
+                    hint=hint + ", or the imu.grade / imu.errors of this IMU")
+    limit = ENVELOPES.get(_envelope_of(platform), ENVELOPES["any"])["rate"]
+    what = "the platform's envelope" if platform else "any platform's envelope"
+    if spec is not None:
+        rng = np.asarray(spec.gyro_range, dtype=float)
+        if np.all(np.isfinite(rng)) and float(np.min(rng)) < limit:
+            limit, what = float(np.min(rng)), f"the {spec.name} gyro range"
+    high = float(np.percentile(np.linalg.norm(w_b[ok], axis=1), 99.0))
+    if high > limit and high * _DEG <= limit:
+        raise DataError(
+            f"1 % of the gyro rates exceed {high:.4g} rad/s ({np.degrees(high):.4g} deg/s), "
+            f"beyond {np.degrees(limit):.4g} deg/s ({what}): a gyro in deg/s read as rad/s "
+            f"({high:.4g} deg/s)", source=imu.source,
+            hint=hint + (", or the imu.grade / imu.errors of this IMU" if spec is not None
+                         else ""))
+
+
+def _envelope_of(platform: str | None) -> str:
+    from insproc.pipeline.run import _PLATFORM_ENVELOPE
+
+    return _PLATFORM_ENVELOPE.get(str(platform), "any")
+
+
+def _rest_mask(imu: ImuData, config, gnss) -> np.ndarray:
+    """Stationary samples for the gyro test: the configured detector (zupt.*, GNSS speed) with
+    the angular-rate threshold raised to 10 deg/s; without a config its defaults."""
+    from insproc.estimation.detectors import stationary_mask
+
+    if config is not None:
+        from insproc.pipeline.align import stationary_samples
+
+        return stationary_samples(config, imu, gnss, gyro_threshold=_REST_GYRO_THRESHOLD)
+    f_b, w_b = imu.as_rates()
+    return stationary_mask(imu.time, f_b, w_b, window_s=0.5, accel_threshold=0.05,
+                           gyro_threshold=_REST_GYRO_THRESHOLD)
+
+
+def check_sample_rate(imu: ImuData, platform: str | None = None) -> list[IntegrityEvent]:
+    """A finding (severity error, flagged) when the IMU samples slower than the strapdown of
+    the platform needs (:data:`MIN_RATE_HZ`); none otherwise."""
+    dt = float(imu.sample_interval)
+    if not np.isfinite(dt) or dt <= 0:
+        return []
+    rate = 1.0 / dt
+    need = MIN_RATE_HZ.get(str(platform), DEFAULT_MIN_RATE_HZ)
+    if rate >= need * 0.99:
+        return []
+    what = f"a {platform}" if platform else "a vehicle (no platform given)"
+    return [IntegrityEvent(
+        sensor="imu", channel="time", t_start=float(imu.time[0]), t_end=float(imu.time[-1]),
+        type="sample_rate", severity="error", action="flagged", samples=len(imu),
+        detail=(f"the IMU samples at {rate:.3g} Hz, below the {need:g} Hz the strapdown of "
+                f"{what} needs (Groves sec. 5.5: 50-200 Hz): the trajectory between GNSS fixes "
+                f"is suspect (platform; a faster IMU log)"))]
+
+
+def _first_bad_sigma(gnss) -> tuple[int, str, float] | None:
+    """Index, name and value of the first sigma that is zero, negative or infinite."""
+    first = None
+    for name, attr in (("position", "sigma_r_n"), ("velocity", "sigma_v_n")):
+        s = getattr(gnss, attr, None)
+        if s is None:
+            continue
+        s = np.asarray(s, dtype=float)
+        bad = ~np.isnan(s) & ~(np.isfinite(s) & (s > 0))
+        rows = np.flatnonzero(bad.any(axis=1)) if s.ndim == 2 else np.flatnonzero(bad)
+        if rows.size and (first is None or rows[0] < first[0]):
+            k = int(rows[0])
+            row = s[k] if s.ndim == 2 else np.atleast_1d(s[k])
+            first = (k, name, float(row[np.flatnonzero(bad[k])[0]] if s.ndim == 2 else row[0]))
+    return first
+
+
+def check_gnss_sigmas(gnss, *, lines=None) -> None:
+    """DataError naming the first GNSS epoch whose position or velocity sigma is zero,
+    negative or infinite (NaN is "not given").  ``lines``: the line of each epoch in its file
+    (None: the epoch is named by its number and time)."""
+    bad = _first_bad_sigma(gnss)
+    if bad is None:
+        return
+    k, name, value = bad
+    s = np.asarray(getattr(gnss, "sigma_r_n" if name == "position" else "sigma_v_n"), float)
+    count = int(np.count_nonzero((~np.isnan(s) & ~(np.isfinite(s) & (s > 0))).any(axis=-1)
+                                 if s.ndim == 2 else ~np.isnan(s) & ~(np.isfinite(s) & (s > 0))))
+    line = None
+    if lines is not None and k < len(lines):
+        line = int(lines[k])
+    where = "" if line is not None else f" (epoch {k + 1})"
+    raise DataError(f"a GNSS {name} sigma of {value:g}{where} at t={float(gnss.time[k]):.3f} s: "
+                    f"a sigma must be positive and finite ({count} epoch"
+                    f"{'s' if count != 1 else ''} so)", source=getattr(gnss, "source", None),
+                    line=line, hint="check the sigma columns and their unit (gnss.format); "
+                                    "leave a sigma empty for gnss.sigma / gnss.velocity_sigma")
+
+
+def check_overlap(imu: ImuData, gnss, *, tolerance: float = 1.0) -> None:
+    """DataError when no GNSS epoch lies within ``tolerance`` [s] of the IMU's span (both
+    spans named)."""
+    if gnss is None or not len(gnss):
+        return
+    t0, t1 = float(imu.time[0]), float(imu.time[-1])
+    tg = np.asarray(gnss.time, dtype=float)
+    if np.any((tg >= t0 - tolerance) & (tg <= t1 + tolerance)):
+        return
+    raise DataError(f"the GNSS log ({tg[0]:.3f} .. {tg[-1]:.3f} s) does not overlap the IMU log "
+                    f"({t0:.3f} .. {t1:.3f} s)", source=getattr(gnss, "source", None),
+                    hint="put both on one clock (imu.format / gnss.format time: {offset: ...}, "
+                         "imu.time_offset) or choose the GNSS log of this drive")
+
+
+def _lines_of(rows: dict | None, name: str):
+    """The lines of the records of input ``name`` (insproc.cli.commands.run._LogLines), or
+    None."""
+    log = (rows or {}).get(name)
+    if log is None:
+        return None
+    try:
+        return log.lines()
+    except Exception:        # the lines are for the message only: none rather than a failure
+        return None
+
+
+def check_physical(config, imu: ImuData | None, gnss=None, *, rows: dict | None = None,
+                   spec: Any = "config") -> list[IntegrityEvent]:
+    """Every physical check of a run's inputs, in the order a user fixes them; the refusals
+    raise, the findings are returned.
+
+    Parameters
+    ----------
+    config : RunConfig
+        The run's config (the processing window, the platform, the IMU spec, the rest
+        detector).
+    imu : ImuData or None
+        The IMU log as read (None: an MCAP or bag without IMU messages).
+    gnss : GnssData, optional
+    rows : dict, optional
+        Per input, the lines of its records (the readers' ``rows``), for the line of a GNSS
+        sigma.
+    spec : ImuErrorSpec or None, optional
+        The IMU spec; default: that of the config (none when it has none).
+
+    Returns
+    -------
+    list of IntegrityEvent
+        The findings (the sample rate), severity ``error``.
+
+    Raises
+    ------
+    DataError
+        Unusable input: one line with the file and the key that fixes it.
+    """
+    if spec == "config":
+        spec = _spec_of(config)
+    platform = config.raw.get("platform") if config is not None else None
+    start = None if config is None else config.start
+    end = None if config is None else config.end
+    file = None if config is None else config.imu.file
+    topic = None if config is None else config["imu.topic"]
+    imu = check_imu_samples(imu, file=file, topic=topic, start=start, end=end)
+    check_time_units(imu)
+    check_specific_force(imu)
+    check_angular_rate(imu, config, spec=spec, gnss=gnss, platform=platform)
+    if gnss is not None:
+        check_gnss_sigmas(gnss, lines=_lines_of(rows, "gnss"))
+        search = config["imu.time_offset_search"] if config is not None and \
+            config["imu.estimate_time_offset"] else 0.0
+        check_overlap(imu, gnss, tolerance=1.0 + (search or 0.0))
+    return check_sample_rate(imu, platform)
+
+
+def _spec_of(config):
+    """The IMU spec of a run config (imu.grade, imu.errors), None without one."""
+    if config is None:
+        return None
+    from insproc.errors import ConfigError
+    from insproc.pipeline.run import imu_spec
+
+    try:
+        return imu_spec(config)
+    except ConfigError:
+        return None

@@ -18,7 +18,7 @@ import numpy as np
 from insproc import earth
 from insproc.attitude import euler_to_dcm
 from insproc.errors import ConfigError, DataError
-from insproc.integrity.physical import check_specific_force
+from insproc.integrity.physical import check_imu_samples, check_physical
 from insproc.nav.mechanization import NavState, strapdown
 from insproc.pipeline.clock import apply_imu_time_offset, velocity_latency
 from insproc.pipeline.config import IMU_GRADES, RunConfig
@@ -178,20 +178,15 @@ def run(
     timings: dict[str, float] = {}
     t_start = _time.perf_counter()
     given = (config, inputs)            # as called: an autotune round may repeat the run
+    # units, gravity, Earth rate, GNSS sigmas and overlap: refused here; a slow IMU a finding
+    physical = tuple(check_physical(config, inputs.imu, inputs.gnss))
     clock_imu, clock_record = apply_imu_time_offset(config, inputs.imu, inputs.gnss)
     if clock_record is not None:
         inputs = replace(inputs, imu=clock_imu)
         if store is not None:           # insproc smooth re-reads the log: the same shift
             store.meta["imu_time_offset_s"] = clock_record["applied_s"]
-    imu = inputs.imu.between(config.start, config.end)
-    if len(imu) < 2:
-        raise DataError(
-            "fewer than two IMU samples inside the processing window "
-            f"[{config.start if config.start is not None else '-inf'}, "
-            f"{config.end if config.end is not None else 'inf'}] s "
-            f"(the IMU log covers {inputs.imu.time[0]:.3f} .. {inputs.imu.time[-1]:.3f} s)",
-            source=inputs.imu.source, hint="check time.start / time.end against the log's time base")
-    check_specific_force(imu)           # an accelerometer on Earth, in m/s^2
+    imu = check_imu_samples(inputs.imu, start=config.start, end=config.end)
+    inputs = replace(inputs, events=tuple(inputs.events) + physical)
     checks = None
     checked = inputs                    # what the input checks see (autotune repeats them)
     left_out: dict = {}                 # per input: [records, records left out]
@@ -272,7 +267,7 @@ def run(
         if autotune is not None:
             result.info["autotune"] = autotune
         result.stats["inputs_left_out"] = left_out
-        result.integrity = integrity_record(config, checks, result, imu, given[1].events)
+        result.integrity = integrity_record(config, checks, result, imu, inputs.events)
         result.findings = result.integrity["findings"]
         return result
     if config["filter.autotune"]:
@@ -308,7 +303,7 @@ def run(
         "timings": timings,
     }
     result = RunResult(trajectory=traj, info=info, stats={**stats, "inputs_left_out": left_out})
-    result.integrity = integrity_record(config, checks, result, imu, given[1].events)
+    result.integrity = integrity_record(config, checks, result, imu, inputs.events)
     result.findings = result.integrity["findings"]
     return result
 
