@@ -128,6 +128,9 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     odometry_in = _odometry_input(cfg)
     if odometry_in.file is not None:        # a CSV replaces the odometry of a message log
         odometry = _read_or_repair(read_odometry, "odometry", odometry_in, read_events, rows)
+    from insproc.integrity.physical import check_physical
+
+    check_physical(cfg, imu, gnss, rows=rows)   # refused with file and line (run() again: findings)
     if truth_path is not None:
         from insproc.io.reference import read_reference
 
