@@ -370,7 +370,8 @@ def check_physical(config, imu: ImuData | None, gnss=None, *, rows: dict | None 
         The run's config (the processing window, the platform, the IMU spec, the rest
         detector).
     imu : ImuData or None
-        The IMU log as read (None: an MCAP or bag without IMU messages).
+        The IMU log as read (None: an MCAP or bag without IMU messages; with no IMU log
+        configured, the GNSS sigmas alone are checked).
     gnss : GnssData, optional
     rows : dict, optional
         Per input, the lines of its records (the readers' ``rows``), for the line of a GNSS
@@ -395,6 +396,10 @@ def check_physical(config, imu: ImuData | None, gnss=None, *, rows: dict | None 
     end = None if config is None else config.end
     file = None if config is None else config.imu.file
     topic = None if config is None else config["imu.topic"]
+    if imu is None and file is None:            # no IMU log configured (insproc check)
+        if gnss is not None:
+            check_gnss_sigmas(gnss, lines=_lines_of(rows, "gnss"))
+        return []
     imu = check_imu_samples(imu, file=file, topic=topic, start=start, end=end)
     check_time_units(imu)
     check_specific_force(imu)

@@ -38,9 +38,9 @@ def check_command(ctx: click.Context, config: str | None, as_json: bool, all_eve
     overrides, origin = collect_overrides(params)
     config = log_argument(config, overrides, origin)    # `insproc check log.bag`: the log
     cfg = load_run_config(config, overrides, origin)
-    report = input_check_report(cfg)
+    report, findings = check_logs(cfg)
     if report.verdict != "clean":
-        for finding in run_findings_of(cfg):
+        for finding in findings:
             click.echo(finding_line(finding), err=True)
     status = EXIT_STATUS[report.verdict]
     record = report.to_dict(max_per_kind=None if all_events else report.thresholds.max_events_per_kind)
@@ -52,104 +52,62 @@ def check_command(ctx: click.Context, config: str | None, as_json: bool, all_eve
     ctx.exit(status)
 
 
-def input_check_report(cfg):
-    """Read the configured logs as they are and run the input checks -> InputCheckReport.
+def check_logs(cfg):
+    """The configured logs read and checked as ``insproc run`` reads and checks them ->
+    ``(InputCheckReport, findings)``.
+
+    The logs go through the run's readers and repair (:func:`insproc.cli.logs.read_logs`:
+    CSV with or without a column map, RTKLIB ``.pos``, NMEA, MCAP, ROS bags), the physical
+    checks of the run (:func:`insproc.integrity.physical.check_physical`: what the run
+    refuses raises here too, what it flags is an event of the report) and the run's input
+    checks (:func:`insproc.cli.logs.checked_logs`); ``findings`` are what the run would say
+    of them on stderr, with the file and line.
 
     Parameters
     ----------
     cfg : RunConfig
         The run's configuration (inputs, column maps, IMU grade/errors, GNSS sigmas,
-        magnetometer calibration, time window, date).
+        magnetometer calibration, time window, date, platform).
 
     Raises
     ------
     InsprocError
-        No input log, or an input that cannot be read at all.
+        No input log, or an input the run refuses (unreadable, or physically implausible).
     """
-    import numpy as np
-
+    from insproc.cli.logs import checked_logs, read_logs
     from insproc.errors import ConfigError
-    from insproc.integrity.inputs import check_inputs
-    from insproc.io.rawcsv import read_gnss_raw, read_imu_raw, read_mag_raw
-    from insproc.pipeline.align import log_date
+    from insproc.integrity.physical import check_physical
+    from insproc.pipeline.run import input_checks
 
     if cfg.imu.file is None and cfg.gnss.file is None and cfg.mag.file is None:
         raise ConfigError("no input log given", source="imu.file",
                           hint="set imu.file, gnss.file or mag.file in the config, or pass "
                                "--imu/--gnss/--mag PATH")
-    from insproc.io.mcap_input import is_mcap
-
-    start, end = cfg.start, cfg.end
-    if any(f is not None and is_mcap(f) for f in (cfg.imu.file, cfg.gnss.file, cfg.mag.file)):
-        return _message_log_report(cfg)
-    imu = read_imu_raw(cfg.imu.file, cfg.imu.format) if cfg.imu.file is not None else None
-    gnss = read_gnss_raw(cfg.gnss.file, cfg.gnss.format) if cfg.gnss.file is not None else None
-    mag = read_mag_raw(cfg.mag.file, cfg.mag.format) if cfg.mag.file is not None else None
-    extra = []
-    for log in (imu, gnss, mag):
-        if log is not None:
-            extra += list(log.events)
-    if start is not None or end is not None:
-        imu, gnss, mag = (None if x is None else x.between(start, end) for x in (imu, gnss, mag))
-    position = None
-    if cfg.init.has_position:
-        position = (cfg.init.L_b, cfg.init.lambda_b, cfg.init.h_b)
-    hard = soft = None
-    if mag is not None:
-        # calibration of the config is in the body frame: express it in the sensor axes
-        C = mag.C_s_b
-        if cfg["mag.hard_iron"] is not None:
-            hard = C.T @ np.asarray(cfg["mag.hard_iron"], dtype=float)          # [T]
-        if cfg["mag.soft_iron"] is not None:
-            soft = C.T @ np.asarray(cfg["mag.soft_iron"], dtype=float) @ C
-    return check_inputs(
-        imu, gnss, mag, imu_spec=_imu_spec(cfg), position=position,
-        decimal_year=log_date(cfg, None if imu is None else imu.time)[0],
-        mag_hard_iron_b=hard, mag_soft_iron=soft,
-        gnss_sigma_scale=cfg["gnss.sigma_scale"], gnss_default_sigma_r_n=cfg["gnss.sigma"],
-        gnss_default_sigma_v_n=cfg["gnss.velocity_sigma"], extra_events=extra)
-
-
-def run_findings_of(cfg) -> list:
-    """What `insproc run` would say of the config's logs before it processes them: the
-    findings of :func:`insproc.cli.logs.checked_logs` (records left out, gaps bridged), with
-    the file and line; none when a log cannot be read as the run reads it (the report says
-    why)."""
-    from insproc.cli.logs import checked_logs, read_logs
-    from insproc.errors import InsprocError
-
-    try:
-        return checked_logs(read_logs(cfg)).findings
-    except InsprocError:
-        return []
-
-
-def _message_log_report(cfg):
-    """The input checks of a config that reads an MCAP file or ROS bag: the logs read as the
-    run reads them (messages decoded, the IMU in its log's axes and rotated back for the
-    checks), the messages the readers dropped as ``dropped_message`` events."""
-    from insproc.io.csv import read_gnss, read_imu, read_mag
-    from insproc.io.mcap_input import mcap_readers, message_drop_events
-    from insproc.pipeline.run import input_checks
-
-    cfg, r_imu, r_gnss, r_mag, _ = mcap_readers(cfg, read_imu, read_gnss, read_mag)
-    logs = [None if section.file is None else reader(section.file, section.format)
-            for section, reader in ((cfg.imu, r_imu), (cfg.gnss, r_gnss), (cfg.mag, r_mag))]
-    if cfg.start is not None or cfg.end is not None:
-        logs = [None if x is None else x.between(cfg.start, cfg.end) for x in logs]
-    return input_checks(cfg, *logs, tuple(message_drop_events(cfg)))
+    logs = read_logs(cfg)
+    logs.events += check_physical(logs.cfg, logs.imu, logs.gnss, rows=logs.rows)
+    checked = checked_logs(logs)
+    report = checked.checks
+    if report is None:              # integrity.input_checks: false: the checks report alone
+        imu = logs.imu
+        if imu is not None and (cfg.start is not None or cfg.end is not None):
+            imu = imu.between(cfg.start, cfg.end)
+        report = input_checks(logs.cfg, imu, logs.gnss, logs.mag, tuple(logs.events))
+    return report, checked.findings
 
 
 def _imu_spec(cfg):
-    """The IMU spec of imu.grade / imu.errors (ranges, quantization), or None."""
-    from insproc.sensors.grades import spec_from_dict
+    """The IMU spec of imu.grade / imu.errors (ranges, quantization), or None without one."""
+    from insproc.errors import ConfigError
+    from insproc.pipeline.run import imu_spec
 
-    errors = dict(cfg["imu.errors"] or {})
-    if cfg.imu_grade is not None and "grade" not in errors:
-        errors["grade"] = cfg.imu_grade
-    if not errors:
+    if cfg.imu_grade is None and not cfg["imu.errors"]:
         return None
-    return spec_from_dict(errors, key="imu.errors")
+    try:
+        return imu_spec(cfg)
+    except ConfigError as exc:
+        if exc.source == "imu.grade":       # no noise model: none needed for the checks
+            return None
+        raise
 
 
 def _time(value) -> str:
