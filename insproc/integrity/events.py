@@ -29,6 +29,9 @@ bridged
     solution is carried across it.
 flagged
     the samples are kept and the span is marked (saturation, a jump, a fix-quality drop).
+unwrapped, shifted
+    the time stamps were repaired (a tick counter's wrap; a clock reset continued,
+    insproc.sensors.timebase).
 """
 
 from __future__ import annotations
@@ -53,7 +56,7 @@ __all__ = [
 #: Severities, mildest first.
 SEVERITIES = ("info", "warning", "error")
 #: What is done with the samples of an event's span.
-ACTIONS = ("excluded", "bridged", "flagged")
+ACTIONS = ("excluded", "bridged", "flagged", "unwrapped", "shifted")
 
 #: Event types of the input checks and their meaning (the documentation of ``type``).
 EVENT_TYPES: dict[str, str] = {
@@ -75,6 +78,10 @@ EVENT_TYPES: dict[str, str] = {
     "incomplete_line": "a first or last line of a log that looks cut short",
     "malformed_line": "a line that cannot be read as a row of numbers",
     "skipped_line": "a line skipped by the column map (skip_rows, skip_last_rows)",
+    "time_wrap": "a tick counter's wrap in the time stamps (unwrapped)",
+    "clock_reset": "the time stamps step back at a clock reset (continued, or left out)",
+    "time_break": "a break of the time base the run cannot bridge: a new segment, re-aligned",
+    "time_outlier": "absurd time stamps far outside the rest of the log (left out)",
     "dropped_message": "messages of a message log (MCAP, ROS bag) the reader cannot use and drops "
                        "(NaN or all-zero fields, no fix, another frame, malformed, repeated stamps)",
 }

@@ -560,12 +560,12 @@ def _time_events(t: np.ndarray, sensor: str, kept: np.ndarray, source: str,
     return events
 
 
-def repaired_imu(path: str | os.PathLike[str], column_map: Any = None):
+def repaired_imu(path: str | os.PathLike[str], column_map: Any = None, *, raw=None):
     """An IMU log the strict reader refuses (NaN, repeated or decreasing times) made usable:
     those records left out, the rest rotated into body axes -> (ImuData, events)."""
     from insproc.timeseries import ImuData
 
-    raw = read_imu_raw(path, column_map)
+    raw = read_imu_raw(path, column_map) if raw is None else raw   # raw: as read, time repaired
     finite = np.isfinite(raw.time) & np.isfinite(raw.gyro).all(axis=1) & np.isfinite(raw.accel).all(axis=1)
     keep = _in_order(raw.time, finite)
     if np.count_nonzero(keep) < 2:
@@ -578,11 +578,11 @@ def repaired_imu(path: str | os.PathLike[str], column_map: Any = None):
     return imu, events
 
 
-def repaired_mag(path: str | os.PathLike[str], column_map: Any = None):
+def repaired_mag(path: str | os.PathLike[str], column_map: Any = None, *, raw=None):
     """A magnetometer log the strict reader refuses, made usable (see :func:`repaired_imu`)."""
     from insproc.timeseries import MagData
 
-    raw = read_mag_raw(path, column_map)
+    raw = read_mag_raw(path, column_map) if raw is None else raw   # raw: as read, time repaired
     finite = np.isfinite(raw.time) & np.isfinite(raw.m_b).all(axis=1)
     keep = _in_order(raw.time, finite)
     if not keep.any():
@@ -593,11 +593,11 @@ def repaired_mag(path: str | os.PathLike[str], column_map: Any = None):
     return MagData(time=raw.time[keep], m_b=raw.m_b[keep] @ C.T, source=raw.source), events
 
 
-def repaired_gnss(path: str | os.PathLike[str], column_map: Any = None):
+def repaired_gnss(path: str | os.PathLike[str], column_map: Any = None, *, raw=None):
     """A GNSS log the strict reader refuses, made usable (see :func:`repaired_imu`)."""
     from insproc.timeseries import GnssData
 
-    raw = read_gnss_raw(path, column_map)
+    raw = read_gnss_raw(path, column_map) if raw is None else raw   # raw: as read, time repaired
     finite = np.isfinite(raw.time) & np.isfinite(raw.L_a) & np.isfinite(raw.lambda_a) & np.isfinite(raw.h_a)
     keep = _in_order(raw.time, finite)
     if not keep.any():

@@ -52,11 +52,11 @@ def read_odometry_raw(path: str | os.PathLike[str],
                        events=events)
 
 
-def repaired_odometry(path: str | os.PathLike[str], column_map: Any = None):
+def repaired_odometry(path: str | os.PathLike[str], column_map: Any = None, *, raw=None):
     """An odometry log the strict reader refuses (NaN, repeated or decreasing times, unreadable
     lines) made usable: those records left out, the rest rotated into the vehicle frame ->
     (OdometryData, events)."""
-    raw = read_odometry_raw(path, column_map)
+    raw = read_odometry_raw(path, column_map) if raw is None else raw   # raw: as read, time repaired
     finite = np.isfinite(raw.time) & np.isfinite(raw.v_x)
     keep = _in_order(raw.time, finite)
     if not keep.any():

@@ -155,6 +155,7 @@ def run(
     on_progress: Callable[[int, int], None] | None = None,
     store=None,
     _autotune: dict | None = None,
+    _segment: bool = False,
 ) -> RunResult:
     """Process one log.
 
@@ -170,6 +171,8 @@ def run(
     _autotune : dict, optional
         Internal: the record of the earlier rounds of ``filter.autotune``
         (insproc.pipeline.autotune), when a round repeats the run with its tuned GNSS sigma.
+    _segment : bool
+        Internal: the run of one segment of a log with breaks (:func:`_run_segments`).
 
     Returns
     -------
@@ -177,6 +180,8 @@ def run(
     """
     timings: dict[str, float] = {}
     t_start = _time.perf_counter()
+    if not _segment:                    # absurd time stamps out (insproc.sensors.timebase)
+        inputs = _time_outliers(config, inputs)
     given = (config, inputs)            # as called: an autotune round may repeat the run
     # units, gravity, Earth rate, GNSS sigmas and overlap: refused here; a slow IMU a finding
     physical = tuple(check_physical(config, inputs.imu, inputs.gnss))
@@ -201,6 +206,10 @@ def run(
             store.meta["imu_excluded_times"] = np.setdiff1d(all_imu.time, imu.time).tolist()
         inputs = RunInputs(imu=inputs.imu, gnss=gnss_checked, mag=mag_checked,
                            odometry=inputs.odometry, events=inputs.events)
+    starts = [] if _segment else _segment_starts(config, imu, inputs.events)
+    if starts:                          # breaks the filter cannot bridge: one run per segment
+        return _run_segments(config, inputs, imu, starts, checks, left_out, given[1].events,
+                             on_progress)
     # GNSS outages (for evaluation) are removed first: neither the alignment nor the initial
     # state may use the epochs inside them
     gnss = inputs.gnss
@@ -306,6 +315,155 @@ def run(
     result.integrity = integrity_record(config, checks, result, imu, inputs.events)
     result.findings = result.integrity["findings"]
     return result
+
+
+#: Time-base events that are repairs, said one line each (insproc.sensors.timebase).
+TIME_BASE_REPAIRS = ("time_wrap", "clock_reset", "time_break")
+
+
+def _time_outliers(config: RunConfig, inputs: RunInputs) -> RunInputs:
+    """The inputs without the records whose time stamps are absurd (far outside the rest of
+    their log; insproc.sensors.timebase.drop_time_outliers), each run of them an event."""
+    from insproc.sensors.timebase import drop_time_outliers
+
+    names = ("imu", "gnss", "mag", "odometry")
+    logs, events = drop_time_outliers({k: getattr(inputs, k) for k in names},
+                                      max_bridge=float(config["integrity.max_bridge"]))
+    if not events:
+        return inputs
+    return replace(inputs, events=tuple(inputs.events) + tuple(events), **logs)
+
+
+def _segment_starts(config: RunConfig, imu: ImuData, events) -> list[int]:
+    """IMU samples that start a new segment: after a step forward longer than
+    ``integrity.max_bridge``, or at a break of the time base that cannot be related (a
+    ``time_break`` event of insproc.sensors.timebase)."""
+    from insproc.sensors.timebase import segment_starts
+
+    starts = set(int(k) for k in segment_starts(imu.time, float(config["integrity.max_bridge"])))
+    for e in events:
+        if e.type == "time_break" and e.sensor == "imu" and e.t_end is not None:
+            k = int(np.searchsorted(imu.time, e.t_end - 1e-9))
+            if 0 < k < len(imu):
+                starts.add(k)
+    return sorted(starts)
+
+
+def _run_segments(config: RunConfig, inputs: RunInputs, imu: ImuData, starts: list[int], checks,
+                  left_out: dict, reader_events, on_progress) -> RunResult:
+    """A log with breaks of its time base processed as segments: each run on its own (the
+    first from the configured initial state, the others re-aligned from the log), the
+    results one trajectory with the breaks as gaps.  A segment that cannot be processed (too
+    short to align) is left out: a ``segment`` finding of severity error."""
+    from insproc.errors import AlignmentError, NumericalError
+    from insproc.integrity.events import IntegrityEvent
+    from insproc.pipeline.config import InitConfig
+
+    values = {**config.values, "integrity.input_checks": False, "imu.time_offset": 0.0,
+              "imu.estimate_time_offset": False}
+    base = replace(config, values=MappingProxyType(values))
+    bounds = [0, *starts, len(imu)]
+    parts, lost, offsets = [], [], []
+    first_error = None
+    for i, (a, b) in enumerate(zip(bounds[:-1], bounds[1:])):
+        seg = imu.take(slice(a, b))
+        t0, t1 = float(seg.time[0]), float(seg.time[-1])
+
+        def cut(data):
+            return None if data is None else data.between(t0, t1)
+
+        cfg = base if i == 0 else replace(base, init=InitConfig())
+        try:
+            if len(seg) < 2:
+                raise DataError("fewer than two IMU samples")
+            part = run(cfg, RunInputs(imu=seg, gnss=cut(inputs.gnss), mag=cut(inputs.mag),
+                                      odometry=cut(inputs.odometry)),
+                       on_progress=on_progress, _segment=True)
+        except (DataError, ConfigError, AlignmentError, NumericalError, np.linalg.LinAlgError) as exc:
+            first_error = first_error or exc
+            lost.append(IntegrityEvent(
+                sensor="imu", channel="time", t_start=t0, t_end=t1, type="segment",
+                severity="error", action="excluded", samples=len(seg),
+                detail=f"segment {i + 1} of {len(bounds) - 1} ({t0:.3f} .. {t1:.3f} s, {len(seg)} "
+                       f"IMU samples) left out: it cannot be processed on its own "
+                       f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"))
+            continue
+        parts.append((i, part))
+        offsets.append(a)
+    if not parts:
+        raise first_error
+    result = _merged(parts, offsets)
+    n = len(bounds) - 1
+    result.stats["inputs_left_out"] = left_out
+    result.stats["segments"] = {"count": n, "processed": len(parts), "left_out": n - len(parts)}
+    result.info["segments"] = [
+        {"segment": i + 1, "start": float(p.info["window"]["start"]),
+         "end": float(p.info["window"]["end"]), "initial_state": p.info.get("initial_state")}
+        for i, p in parts]
+    if checks is not None:              # the gaps at the breaks are not bridged: segments
+        cut = [(float(imu.time[k - 1]), float(imu.time[k])) for k in starts]
+        checks = replace(checks, events=tuple(
+            replace(e, action="flagged", detail=e.detail + "; not bridged: the run restarts "
+                    "after it from a new alignment (a segment)")
+            if e.sensor == "imu" and e.type == "gap" and e.action == "bridged" and any(
+                e.t_start is not None and e.t_end is not None and e.t_start <= a + 1e-9
+                and e.t_end >= b - 1e-9 for a, b in cut) else e for e in checks.events))
+    result.integrity = integrity_record(config, checks, result, imu, reader_events)
+    result.integrity["record"]["segments"] = result.stats["segments"]
+    breaks = ", ".join(f"t={float(imu.time[k]):.3f} s" for k in starts)
+    said = IntegrityEvent(
+        sensor="imu", channel="time", t_start=float(imu.time[starts[0] - 1]),
+        t_end=float(imu.time[starts[-1]]), type="segment", severity="warning", action="flagged",
+        samples=n, detail=f"the log is processed as {n} segments, each after a break of its time "
+                          f"base re-aligned (breaks at {breaks}; integrity.max_bridge "
+                          f"{float(config['integrity.max_bridge']):g} s); {len(parts)} processed")
+    result.findings = [said, *lost, *result.integrity["findings"]]
+    result.integrity["findings"] = result.findings
+    result.integrity["record"]["guard"]["findings"] = [f.to_dict() for f in result.findings]
+    return result
+
+
+def _merged(parts: list, offsets: list[int]) -> RunResult:
+    """One RunResult of the segments' (trajectories, epochs and innovations concatenated in
+    time order; epoch indices counted over the whole IMU record)."""
+    def whole(traj):
+        return traj if traj is None or isinstance(traj, Trajectory) else traj.thin(traj.every)
+
+    def joined(dicts, index_offsets=None):
+        if any(d is None for d in dicts):
+            return None
+        out = {}
+        for key, value in dicts[0].items():
+            if isinstance(value, np.ndarray) and all(isinstance(d.get(key), np.ndarray) for d in dicts):
+                arrays = [d[key] for d in dicts]
+                if key == "index" and index_offsets is not None:
+                    arrays = [a + o for a, o in zip(arrays, index_offsets)]
+                try:
+                    out[key] = np.concatenate(arrays)
+                except ValueError:
+                    out[key] = value
+            else:
+                out[key] = value
+        return out
+
+    results = [p for _, p in parts]
+    first = results[0]
+    forward = [whole(r.forward) for r in results]
+    stats = dict(first.stats)
+    for key in ("imu_samples", "gnss_epochs", "mag_samples"):
+        stats[key] = sum(int(r.stats.get(key) or 0) for r in results)
+    stats["timings"] = {k: sum(float((r.stats.get("timings") or {}).get(k) or 0.0) for r in results)
+                        for k in (first.stats.get("timings") or {})}
+    traj = Trajectory.concatenate([whole(r.trajectory) for r in results])
+    stats["output_epochs"] = len(traj)
+    info = dict(first.info)
+    info["window"] = {"start": float(traj.time[0]), "end": float(results[-1].info["window"]["end"])}
+    return RunResult(
+        trajectory=traj, info=info, stats=stats,
+        epochs=joined([r.epochs for r in results], offsets),
+        innovations=joined([r.innovations for r in results]),
+        forward=None if any(f is None for f in forward) else Trajectory.concatenate(forward),
+        forward_epochs=joined([r.forward_epochs for r in results], offsets))
 
 
 def input_checks(config: RunConfig, imu: ImuData | None, gnss: GnssData | None,
@@ -484,6 +642,8 @@ def run_findings(config: RunConfig, result: RunResult, input_events, solution_ev
     from insproc.integrity.guard import check_left_out, guard_findings, input_summaries
 
     findings = input_summaries(input_events)
+    findings += [e for e in input_events if e.type in TIME_BASE_REPAIRS
+                 and e.action in ("unwrapped", "shifted", "flagged")]   # time-base repairs
     alignment = (result.info.get("initial_state") or {}).get("alignment")
     if alignment is not None:           # an IMU on its side: the vehicle's attitude is not it
         from insproc.pipeline.align import tilt_findings
