@@ -120,14 +120,28 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     cfg, read_imu, read_gnss, read_mag, odometry = mcap_readers(cfg, read_imu, read_gnss, read_mag)
     read_events += message_drop_events(cfg)
     rows: dict = {}                 # per CSV input, the lines of its records (for the findings)
-    imu = _read_or_repair(read_imu, "imu", cfg.imu, read_events, rows)
-    gnss = _read_or_repair(read_gnss, "gnss", cfg.gnss, read_events, rows) \
+    bases: dict = {}                # per repaired log, its time base (sensors.timebase)
+    tb = {"bases": bases, "max_bridge": float(cfg["integrity.max_bridge"])}
+    imu = _read_or_repair(read_imu, "imu", cfg.imu, read_events, rows, **tb)
+    gnss = _read_or_repair(read_gnss, "gnss", cfg.gnss, read_events, rows, **tb) \
         if cfg.gnss.file is not None else None
-    mag = _read_or_repair(read_mag, "mag", cfg.mag, read_events, rows) \
+    mag = _read_or_repair(read_mag, "mag", cfg.mag, read_events, rows, **tb) \
         if cfg.mag.file is not None else None
     odometry_in = _odometry_input(cfg)
     if odometry_in.file is not None:        # a CSV replaces the odometry of a message log
-        odometry = _read_or_repair(read_odometry, "odometry", odometry_in, read_events, rows)
+        odometry = _read_or_repair(read_odometry, "odometry", odometry_in, read_events, rows, **tb)
+    if any(b is not None for b in bases.values()):     # clock resets decided across the logs
+        from insproc.sensors.timebase import reconcile
+
+        logs, more = reconcile(bases, {"imu": imu, "gnss": gnss, "mag": mag, "odometry": odometry})
+        imu, gnss, mag, odometry = (logs[k] for k in ("imu", "gnss", "mag", "odometry"))
+        read_events += more
+    from insproc.sensors.timebase import drop_time_outliers
+
+    logs, more = drop_time_outliers({"imu": imu, "gnss": gnss, "mag": mag, "odometry": odometry},
+                                    max_bridge=float(cfg["integrity.max_bridge"]))
+    imu, gnss, mag, odometry = (logs[k] for k in ("imu", "gnss", "mag", "odometry"))
+    read_events += more                 # absurd time stamps: bad records, left out
     from insproc.integrity.physical import check_physical
 
     check_physical(cfg, imu, gnss, rows=rows)   # refused with file and line (run() again: findings)
@@ -317,12 +331,15 @@ def _odometry_input(cfg):
     return InputConfig(cfg["odometry.file"], cfg["odometry.format"])
 
 
-def _read_or_repair(reader, name: str, section, events: list, rows: dict):
+def _read_or_repair(reader, name: str, section, events: list, rows: dict, bases=None,
+                    max_bridge: float = 60.0):
     """A log read by the strict reader; one it refuses for bad records (NaN, repeated or
     decreasing times, unreadable lines) is read again as it is, those records left out and
     recorded as integrity events (io.rawcsv.repaired_*), with the line of their first record
     where the reader does not give one.  A log that cannot be repaired raises the strict
-    reader's error.  ``rows[name]``: the lines of the records read (a CSV file's)."""
+    reader's error.  ``rows[name]``: the lines of the records read (a CSV file's).  With
+    ``bases`` (a dict), a repaired log's time base first (insproc.sensors.timebase:
+    ``bases[name]`` its TimeBase, None when its stamps needed nothing)."""
     from insproc.errors import DataError
     from insproc.io.mcap_input import is_mcap
     from insproc.io.rawcsv import (read_gnss_raw, read_imu_raw, read_mag_raw, repaired_gnss,
@@ -337,11 +354,17 @@ def _read_or_repair(reader, name: str, section, events: list, rows: dict):
         repair = {"imu": repaired_imu, "gnss": repaired_gnss, "mag": repaired_mag,
                   "odometry": repaired_odometry}[name]
         try:
-            data, found = repair(section.file, section.format)
+            raw = {"imu": read_imu_raw, "gnss": read_gnss_raw, "mag": read_mag_raw,
+                   "odometry": read_odometry_raw}[name](section.file, section.format)
+            more: list = []
+            if bases is not None:   # wraps unwrapped, resets continued, absurd stamps out
+                from insproc.sensors.timebase import repair_raw_time
+
+                raw, bases[name], more = repair_raw_time(raw, name, max_bridge=max_bridge)
+            data, found = repair(section.file, section.format, raw=raw)
         except DataError:
             raise first from None
-        raw = {"imu": read_imu_raw, "gnss": read_gnss_raw, "mag": read_mag_raw,
-               "odometry": read_odometry_raw}[name](section.file, section.format)
+        events.extend(more)
         lines = _LogLines(section.file, section.format, name, raw.time, found)
         found, kept = lines.left_out(found, raw, data)
         events.extend(found)
