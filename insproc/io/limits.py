@@ -56,7 +56,7 @@ FLOOR_BYTES = 16 * 1024**2
 #: Longest accepted line of a text input [bytes].
 MAX_LINE_BYTES = 1 << 20
 #: Longest run of blank lines, and of blank and comment lines before the first data line.
-MAX_BLANK_BYTES = 16 * 1024**2
+MAX_BLANK_BYTES = 2 * 1024**2
 
 STDIO = "-"
 _GZIP_MAGIC = b"\x1f\x8b"

@@ -845,7 +845,8 @@ def read_mcap(path: str | os.PathLike[str], options: McapOptions | None = None) 
 
     streams = MessageStreams(src, opts)
     all_topics: dict[str, str] = {}
-    for schemas, channels, batch in iter_batches(path, wanted):
+    corrupt: list[dict] = []
+    for schemas, channels, batch in iter_batches(path, wanted, corrupt):
         for c in channels.values():
             s = schemas.get(c.schema_id)
             all_topics[c.topic] = s.name if s is not None else "(no schema)"
@@ -857,7 +858,20 @@ def read_mcap(path: str | os.PathLike[str], options: McapOptions | None = None) 
             if cid in batch.start:
                 streams.add_tf(channels[cid].topic, mtype, batch.buf, batch.start[cid],
                                batch.length[cid])
-    return streams.finish(set(state["chosen"]), all_topics)
+    for c in corrupt:
+        logging.getLogger(__name__).warning("%s: the chunk at byte %d is corrupt (%s): its "
+                                            "messages are dropped", src, c["offset"], c["reason"])
+    try:
+        log = streams.finish(set(state["chosen"]), all_topics)
+    except DataError as exc:
+        if not corrupt:
+            raise
+        raise DataError(f"{exc.message}; {len(corrupt)} corrupt chunk(s) dropped, the first "
+                        f"at byte {corrupt[0]['offset']} ({corrupt[0]['reason']})", src,
+                        hint=exc.hint) from None
+    if corrupt:
+        log.info["corrupt_chunks"] = corrupt
+    return log
 
 
 def is_mcap_file(path: str | os.PathLike[str]) -> bool:
@@ -1020,7 +1034,8 @@ def read_inputs(cfg) -> tuple[ImuData, GnssData | None, MagData | None, Odometry
 
 def message_drop_events(cfg) -> list:
     """Integrity events (``dropped_message``, one per input and reason) for the messages the
-    message-log readers dropped (:func:`mcap_readers` records them in ``cfg.raw``)."""
+    message-log readers dropped (:func:`mcap_readers` records them in ``cfg.raw``), and one
+    per corrupt MCAP chunk whose messages were dropped (sensor ``log``)."""
     from insproc.integrity.events import IntegrityEvent
 
     events = []
@@ -1031,6 +1046,13 @@ def message_drop_events(cfg) -> list:
                 severity="warning", action="excluded", samples=int(count),
                 detail=f"{count} of {rec['messages']} messages on {rec['topic']} in "
                        f"{rec['log']} dropped: {reason.replace('_', ' ')}"))
+    for log, chunks in sorted((cfg.raw.get("corrupt_chunks") or {}).items()):
+        for c in chunks:
+            events.append(IntegrityEvent(
+                sensor="log", channel="*", t_start=None, t_end=None, type="dropped_message",
+                severity="warning", action="excluded",
+                detail=f"the chunk at byte {c['offset']} of {log} is corrupt ({c['reason']}): "
+                       "its messages are dropped"))
     return events
 
 
@@ -1081,6 +1103,10 @@ def mcap_readers(cfg, read_imu, read_gnss, read_mag):
              and logs[f].info[name].get("dropped")}
     if drops:
         raw = {**raw, "message_drops": drops}
+    corrupt = {f: log.info["corrupt_chunks"] for f, log in logs.items()
+               if log.info.get("corrupt_chunks")}
+    if corrupt:
+        raw = {**raw, "corrupt_chunks": corrupt}
     imu_log = logs.get(origin.get("imu", ""))
     if imu_log is not None and imu_log.info.get("mounting"):
         mounting = imu_log.info["mounting"]

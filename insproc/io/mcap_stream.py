@@ -8,21 +8,32 @@ the log.  It yields, per chunk (or per run of top-level messages), the messages 
 channel as offsets into the decompressed chunk, so that a decoder can read all the messages of
 one channel in a few vectorised operations (see :mod:`insproc.io.cdr`).
 
-The summary section (after ``DataEnd``) is not needed and not read.  The CRCs are not checked;
-a record that runs past the end of the file is a truncated file: a
-:class:`~insproc.errors.DataError` that says how far the log could be read.
+The summary section (after ``DataEnd``) is not needed and not read.  A record that runs past
+the end of the file is a truncated file: a :class:`~insproc.errors.DataError` that says how
+far the log could be read.
+
+Memory is bounded by the chunk, and a chunk by what it can hold
+(:func:`insproc.io.limits.allowance` of its compressed bytes, at most
+:data:`MAX_CHUNK_BYTES`): a chunk that declares a larger ``uncompressed_size`` is refused
+before it is decompressed, and decompression stops one byte after the declared size.  A chunk
+that inflates to another size than it declares, whose ``uncompressed_crc`` (when not 0) does
+not match, that cannot be decompressed or whose records do not fit is corrupt: with a
+``corrupt`` list its messages are dropped and the chunk's byte offset and the reason appended
+to it, else it is a :class:`~insproc.errors.DataError`.
 """
 
 from __future__ import annotations
 
 import os
 import struct
+import zlib
 from dataclasses import dataclass, field
 from typing import BinaryIO, Iterator
 
 import numpy as np
 
 from insproc.errors import DataError
+from insproc.io.limits import allowance, check_file
 
 __all__ = ["MAGIC", "Schema", "Channel", "Batch", "iter_batches", "is_mcap"]
 
@@ -39,6 +50,8 @@ _MSG = struct.Struct("<HIQQ")          # channel id, sequence, log time, publish
 _CHUNK = struct.Struct("<QQQI")         # start, end, uncompressed size, uncompressed crc
 #: a record larger than this is refused (a corrupt length field) [bytes]
 MAX_RECORD_BYTES = 1 << 32
+#: most bytes one chunk may inflate to (writers use 1-10 MiB) [bytes]
+MAX_CHUNK_BYTES = 256 * 1024**2
 
 
 @dataclass(frozen=True)
@@ -81,6 +94,8 @@ def is_mcap(path: str | os.PathLike[str]) -> bool:
     """True when the file starts with the MCAP magic (False for ``-`` or an unreadable file)."""
     if str(path) == "-":
         return False
+    if os.path.exists(path) and not os.path.isfile(path):
+        return False                      # a FIFO, a device: never opened here
     try:
         with open(path, "rb") as fh:
             return fh.read(len(MAGIC)) == MAGIC
@@ -133,22 +148,64 @@ def _channel(buf: bytes, source: str) -> Channel:
     return Channel(cid, sid, topic, encoding, meta)
 
 
+class _CorruptChunk(Exception):
+    """A chunk whose data cannot be trusted (the reason in words)."""
+
+
 def _decompress(compression: str, data: bytes, size: int, source: str) -> bytes:
+    """A chunk's records, never more than ``size + 1`` bytes decompressed."""
     if compression == "":
-        return data
+        out = bytes(data)
+    elif compression in ("zstd", "lz4"):
+        try:
+            if compression == "zstd":
+                import zstandard
+
+                with zstandard.ZstdDecompressor().stream_reader(data) as reader:
+                    out = reader.read(size + 1)
+            else:
+                import lz4.frame
+
+                out = lz4.frame.LZ4FrameDecompressor().decompress(data, max_length=size + 1)
+        except Exception as exc:  # noqa: BLE001 - a corrupt chunk, whatever the codec says
+            raise _CorruptChunk(f"the {compression} data cannot be decompressed "
+                                f"({' '.join(str(exc).split())[:200]})") from None
+    else:
+        raise DataError(f"chunk compression {compression!r} is not supported", source,
+                        hint="insproc reads uncompressed, zstd and lz4 chunks")
+    if len(out) > size:
+        raise _CorruptChunk(f"it inflates to more than the {size} bytes it declares")
+    if len(out) < size:
+        raise _CorruptChunk(f"it inflates to {len(out)} bytes, not the {size} it declares")
+    return out
+
+
+def _chunk(body: bytes, n: int, source: str, offset: int) -> tuple[bytes, int]:
+    """(records, declared size) of a chunk record's body; refused when it declares more
+    than it can hold."""
+    if n < _CHUNK.size:
+        raise _CorruptChunk("the chunk record is too short")
+    _t0, _t1, size, crc = _CHUNK.unpack_from(body, 0)
     try:
-        if compression == "zstd":
-            import zstandard
-
-            return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-        if compression == "lz4":
-            import lz4.frame
-
-            return lz4.frame.decompress(data)
-    except Exception as exc:  # noqa: BLE001 - a corrupt chunk, whatever the codec says
-        raise DataError(f"a {compression} chunk cannot be decompressed ({exc})", source) from None
-    raise DataError(f"chunk compression {compression!r} is not supported", source,
-                    hint="insproc reads uncompressed, zstd and lz4 chunks")
+        compression, pos = _string(body, _CHUNK.size, n, source)
+    except DataError as exc:
+        raise _CorruptChunk(exc.message) from None
+    if pos + 8 > n:
+        raise _CorruptChunk("the chunk record is too short")
+    (m,) = _U64.unpack_from(body, pos)
+    if pos + 8 + m > n:
+        raise _CorruptChunk(f"its {m} compressed bytes run past the record's end")
+    limit = min(MAX_CHUNK_BYTES, allowance(m))
+    if size > limit:
+        raise DataError(f"the chunk at byte {offset} declares {size} bytes uncompressed, more "
+                        f"than the limit of {limit} for {m} compressed bytes", source,
+                        hint="is it a compression bomb? insproc reads chunks of up to "
+                             f"{MAX_CHUNK_BYTES} bytes")
+    data = _decompress(compression, body[pos + 8:pos + 8 + m], size, source)
+    if crc != 0 and zlib.crc32(data) != crc:
+        raise _CorruptChunk(f"its CRC-32 is {zlib.crc32(data):08x}, not the {crc:08x} it "
+                            "declares")
+    return data, size
 
 
 class _Collector:
@@ -221,6 +278,7 @@ def _walk_chunk(buf: bytes, schemas: dict, channels: dict, wanted, source: str) 
 def iter_batches(
     path: str | os.PathLike[str],
     wanted=None,
+    corrupt: list | None = None,
 ) -> Iterator[tuple[dict[int, Schema], dict[int, Channel], Batch]]:
     """Walk an MCAP file once; yield ``(schemas, channels, batch)`` per chunk.
 
@@ -231,6 +289,9 @@ def iter_batches(
     wanted : callable(schemas, channels) -> set of channel ids, optional
         Called whenever the channels change; only these channels' messages are collected
         (default: all).
+    corrupt : list, optional
+        Where to record the corrupt chunks (dicts ``offset`` [byte of the chunk record],
+        ``reason``), whose messages are then dropped; None: a corrupt chunk is a DataError.
 
     Yields
     ------
@@ -242,9 +303,12 @@ def iter_batches(
     Raises
     ------
     DataError
-        Not an MCAP file, a truncated file, an unsupported compression, a corrupt record.
+        Not an MCAP file, a special file, a truncated file, an unsupported compression, a
+        chunk that declares more than it can hold, a corrupt record (a corrupt chunk
+        without ``corrupt``).
     """
     source = os.fspath(path)
+    file_size = check_file(path, "MCAP file").st_size
     try:
         fh: BinaryIO = open(path, "rb")
     except OSError as exc:
@@ -274,24 +338,37 @@ def iter_batches(
                 raise DataError(f"record at byte {offset} claims {n} bytes (corrupt)", source)
             if op == OP_FOOTER or op == OP_DATA_END:
                 break
+            if offset + 9 + n > max(file_size, os.fstat(fh.fileno()).st_size):
+                raise DataError(f"file is truncated at byte {file_size} (a record of {n} bytes "
+                                f"starts at byte {offset})", source,
+                                hint="the records before it can be rescued with `mcap recover`")
             body = fh.read(n)
             if len(body) < n:
                 raise DataError(f"file is truncated at byte {offset + 9 + len(body)} "
                                 f"(a record of {n} bytes starts at byte {offset})", source,
                                 hint="the records before it can be rescued with `mcap recover`")
-            offset += 9 + n
+            at, offset = offset, offset + 9 + n
             if op == OP_CHUNK:
                 if loose.items:
                     yield schemas, channels, loose.batch(bytes(loose_buf))
                     loose, loose_buf = _Collector(), bytearray()
-                if n < _CHUNK.size:
-                    raise DataError("chunk record too short", source)
-                _t0, _t1, size, _crc = _CHUNK.unpack_from(body, 0)
-                compression, pos = _string(body, _CHUNK.size, n, source)
-                (m,) = _U64.unpack_from(body, pos)
-                data = _decompress(compression, body[pos + 8:pos + 8 + m], size, source)
                 before = len(channels)
-                batch = _walk_chunk(data, schemas, channels, None, source)
+                try:
+                    data, _size = _chunk(body, n, source, at)
+                    del body
+                    found_s, found_c = dict(schemas), dict(channels)
+                    try:
+                        batch = _walk_chunk(data, found_s, found_c, None, source)
+                    except DataError as exc:
+                        raise _CorruptChunk(exc.message) from None
+                    schemas.update(found_s)
+                    channels.update(found_c)
+                except _CorruptChunk as exc:
+                    if corrupt is None:
+                        raise DataError(f"the chunk at byte {at} is corrupt: {exc}", source,
+                                        hint="its messages cannot be read") from None
+                    corrupt.append({"offset": at, "reason": str(exc)})
+                    continue
                 if len(channels) != before and wanted is not None:
                     ids = wanted(schemas, channels)
                 if ids is not None:

@@ -48,6 +48,9 @@ _PAD = bytes(512)
 
 
 def _head(path, n: int = 16) -> bytes | None:
+    """The first bytes of a regular file (None otherwise: a FIFO is never opened)."""
+    if not os.path.isfile(path):
+        return None
     try:
         with open(path, "rb") as fh:
             return fh.read(n)
