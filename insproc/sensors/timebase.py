@@ -323,15 +323,16 @@ def base_events(base: TimeBase, sensor: str, source: str | None = None) -> list:
     return out
 
 
-def reconcile(bases: dict, logs: dict, *, offset_search: float = 30.0):
+def reconcile(bases: dict, logs: dict, *, offset_search: float = 30.0, max_bridge: float = 60.0):
     """Resets of the logs' clocks decided across the logs, the containers corrected.
 
     Each log was continued across its own resets by :func:`repair_time` (its nominal
     interval bridging each).  Here, for each reset of the IMU:
 
-    - every other log with data at the moment stepped back there by the same amount
-      (within its nominal interval and two of the IMU's): a logger reset of all sensors;
-      every one is continued by the IMU's shift (``clock_reset``, ``shifted``);
+    - every other log with data at the moment stepped back there too (its last record
+      before within its nominal interval and two of the IMU's of the IMU's last, and the
+      IMU's shift continuing it within ``max_bridge``): a logger reset of all sensors; every
+      one is continued by the IMU's shift (``clock_reset``, ``shifted``);
     - else, with a GNSS log: an IMU-only reset, the GNSS on its own clock; the IMU's
       shift is confirmed with :func:`insproc.sensors.clock.imu_time_offset` on the IMU after
       the reset against the GNSS (searched within ``offset_search`` s); an estimate that
@@ -349,6 +350,10 @@ def reconcile(bases: dict, logs: dict, *, offset_search: float = 30.0):
         no resets).
     logs : dict of str -> container or None
         The logs as built from the repaired stamps (ImuData, GnssData, ...).
+    offset_search : float
+        Largest clock offset searched by the motion match [s].
+    max_bridge : float
+        Longest gap a shared reset may leave in another log [s].
 
     Returns
     -------
@@ -372,8 +377,11 @@ def reconcile(bases: dict, logs: dict, *, offset_search: float = 30.0):
             if name == "imu" or logs.get(name) is None:
                 continue
             tol = bases[name].nominal + 2.0 * dt_imu
+            # the same moment, and the IMU's shift continues the log (records lost at the
+            # reset are a gap of it, within max_bridge)
             hit = [j for j, o in enumerate(brs) if j not in used[name]
-                   and abs(o.t_before - b.t_before) <= tol and abs(o.step - b.step) <= tol]
+                   and abs(o.t_before - b.t_before) <= tol
+                   and 0.0 < o.t_after - o.shift + b.shift - o.t_before <= max_bridge]
             if hit:
                 matched.append((name, brs[hit[0]]))
                 used[name].add(hit[0])

@@ -133,7 +133,8 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     if any(b is not None for b in bases.values()):     # clock resets decided across the logs
         from insproc.sensors.timebase import reconcile
 
-        logs, more = reconcile(bases, {"imu": imu, "gnss": gnss, "mag": mag, "odometry": odometry})
+        logs, more = reconcile(bases, {"imu": imu, "gnss": gnss, "mag": mag, "odometry": odometry},
+                               max_bridge=tb["max_bridge"])
         imu, gnss, mag, odometry = (logs[k] for k in ("imu", "gnss", "mag", "odometry"))
         read_events += more
     from insproc.sensors.timebase import drop_time_outliers
