@@ -104,6 +104,12 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
         origin["filter.autotune"] = "--autotune" if params["autotune"] else "--no-autotune"
     cfg = load_run_config(config, overrides, origin)
     require_imu(cfg)
+    from insproc.pipeline.config import check_before_data
+
+    try:
+        check_before_data(cfg)      # those of `insproc config validate`, before any log is read
+    except ConfigError as exc:
+        raise readdress_key(exc, config, origin) from None
 
     out = OutputDir(output_dir, overwrite=overwrite)
     out.check_free("trajectory.csv", "run.json", "states.csv", "innovations.csv",
