@@ -29,13 +29,15 @@ specific force
 angular rate at rest
     at rest a gyro triad measures the Earth rate, 7.29e-5 rad/s (Groves 2015 eq. 37), plus
     its bias: over the log's stationary samples (the ``zupt.*`` detector with a 10 deg/s
-    rate threshold) the mean magnitude is within ``|omega_ie| + 3 sqrt(3) bias_sd`` of the
-    grade (Groves 2015 Table 2; the consumer grade's 200 deg/h when none is configured).
-    A mean beyond that bound that falls within it once divided by 180/pi (57.3) is a gyro in
-    deg/s read as rad/s: a tactical IMU at rest reads 15-70 deg/h, read so 0.25-1.2 deg/s as
-    rad/s, i.e. 850-4000 deg/h.  Moving, a rate read so is beyond the grade's range
-    (``imu.errors`` gyroscope ``range``, Groves 2015 Table 1) or the platform's envelope
-    (:data:`insproc.integrity.solution.ENVELOPES`: 180 deg/s for a car) on the 99.9th
+    rate threshold) the mean magnitude is within the Earth rate plus the bias the guard
+    allows (``integrity.guard_bias_sigmas``, 15, times the 1-sigma bias of the grade or
+    imu.errors, Groves 2015 Table 2).  A mean beyond that bound (and beyond ten Earth rates)
+    that falls within it once divided by 180/pi (57.3) is a gyro in deg/s read as rad/s: a
+    tactical IMU (10 deg/h) at rest reads 15-70 deg/h, read so 850-4000 deg/h against a
+    bound of 275 deg/h.  Without a bias sigma nothing is concluded at rest: an uncalibrated
+    MEMS gyro may read several deg/s there.  Moving, rates read so are beyond the grade's
+    range (Groves 2015 Table 1) or the platform's envelope
+    (:data:`insproc.integrity.solution.ENVELOPES`: 180 deg/s for a car) on the 99th
     percentile, where the rates divided by 57.3 are not: also refused.
 GNSS sigmas
     a position or velocity sigma of the GNSS log that is zero, negative or infinite (NaN
@@ -90,9 +92,9 @@ _PLAUSIBLE_INTERVAL_S = (1e-4, 1.0)
 
 #: Lowest IMU rate for the strapdown per platform preset (configs/platforms) [Hz]; below it
 #: a run is flagged.  Other platforms and none: :data:`DEFAULT_MIN_RATE_HZ`.
-MIN_RATE_HZ = {"car": 50.0, "aircraft": 50.0, "robot": 50.0, "rover": 50.0, "ship": 10.0,
+MIN_RATE_HZ = {"car": 50.0, "aircraft": 50.0, "robot": 20.0, "rover": 20.0, "ship": 10.0,
                "pedestrian-foot": 100.0, "pedestrian-body": 25.0, "pedestrian-handheld": 25.0}
-DEFAULT_MIN_RATE_HZ = 50.0
+DEFAULT_MIN_RATE_HZ = 20.0
 
 #: Angular-rate threshold of the rest detector of the gyro check [rad/s]: a gyro in deg/s
 #: read as rad/s at rest stays below it.
@@ -210,12 +212,14 @@ def check_angular_rate(imu: ImuData, config=None, *, spec=None, gnss=None,
                        platform: str | None = None) -> None:
     """DataError when the gyros are in deg/s read as rad/s.
 
-    At rest (with an IMU spec): the mean rate over the stationary samples beyond the Earth
-    rate plus the bias the guard allows (``integrity.guard_bias_sigmas``, 15, times the
-    spec's bias 1-sigma), but within it divided by 57.3.  Without a spec nothing is concluded
-    at rest: an uncalibrated MEMS gyro may read several deg/s there.  Moving: the 99th
+    At rest (with an IMU spec that gives a gyro bias 1-sigma): the mean rate over the
+    stationary samples beyond ten times the Earth rate and beyond the Earth rate plus the bias
+    the guard allows (``integrity.guard_bias_sigmas``, 15, times the spec's bias 1-sigma),
+    but within the latter divided by 57.3.  Without such a spec nothing is concluded at rest:
+    an uncalibrated MEMS gyro may read several deg/s there.  Moving: the 99th
     percentile of |omega_ib_b| beyond the platform's envelope or the grade's range (no
     gyro outputs beyond its range), but within them divided by 57.3."""
+    from insproc.earth import OMEGA_IE
     from insproc.integrity.solution import ENVELOPES
 
     f_b, w_b = imu.as_rates()
@@ -224,13 +228,13 @@ def check_angular_rate(imu: ImuData, config=None, *, spec=None, gnss=None,
         return
     dt = float(imu.sample_interval)
     hint = "set imu.format units: {gyro: deg/s}"
-    if spec is not None:
+    if spec is not None and np.any(np.asarray(spec.gyro_bias_sd, float) > 0):
         rest = _rest_mask(imu, config, gnss) & ok
         if np.count_nonzero(rest) * dt >= _MIN_REST_S:
             sigmas = 15.0 if config is None else float(config["integrity.guard_bias_sigmas"])
             rate = float(np.linalg.norm(np.mean(w_b[rest], axis=0)))
             bound = _gyro_rest_bound(spec, sigmas)
-            if rate > bound and rate * _DEG <= bound:
+            if rate > max(bound, 10.0 * OMEGA_IE) and rate * _DEG <= bound:
                 raise DataError(
                     f"at rest the gyros read {rate:.4g} rad/s ({np.degrees(rate) * 3600:.4g} "
                     f"deg/h), {rate / 7.292115e-5:.0f}x the Earth rate and beyond the "
@@ -284,7 +288,7 @@ def check_sample_rate(imu: ImuData, platform: str | None = None) -> list[Integri
     need = MIN_RATE_HZ.get(str(platform), DEFAULT_MIN_RATE_HZ)
     if rate >= need * 0.99:
         return []
-    what = f"a {platform}" if platform else "a vehicle (no platform given)"
+    what = f"a {platform}" if platform else "any platform (none given: platform)"
     return [IntegrityEvent(
         sensor="imu", channel="time", t_start=float(imu.time[0]), t_end=float(imu.time[-1]),
         type="sample_rate", severity="error", action="flagged", samples=len(imu),

@@ -33,6 +33,7 @@ __all__ = [
     "resolve_config",
     "defaults_yaml",
     "merge_overrides",
+    "check_before_data",
 ]
 
 #: IMU grade names (Groves Table 1); the presets are configs/imu/<name>.yaml.
@@ -537,3 +538,71 @@ def _yaml_scalar(value: Any) -> str:
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_yaml_scalar(v) for v in value) + "]"
     return str(value)
+
+
+def check_before_data(config: RunConfig) -> None:
+    """Every check of ``insproc run`` that needs the config alone, before any log is read:
+    ``insproc config validate``, ``check`` and ``run`` call it, so that a config one accepts
+    the others do not refuse for its keys later.
+
+    Checked: the input files exist (imu, gnss, mag, odometry; ``-`` is stdin); the IMU error
+    spec of imu.grade / imu.errors parses (the nested datasheet block, units included); the
+    step-length coefficients (pdr.coefficients) parse; a run that will filter (filter.enabled,
+    or by default with a GNSS log, zupt, nhc or a magnetic heading) has the NED mechanization
+    and an IMU noise model with accelerometer and gyro noise on every axis (without it the
+    process noise is zero and the smoother's covariance singular); imu.estimate_time_offset has a GNSS log; filter.autotune has the
+    filter; pdr.aiding is not given with wheel odometry from a CSV.
+
+    Raises
+    ------
+    ConfigError
+        With ``source`` the key path (or the file that does not exist).
+    """
+    from insproc.io.mcap_input import is_mcap
+
+    for key in ("imu.file", "gnss.file", "mag.file", "odometry.file"):
+        path = config[key]
+        if path is not None and str(path) != "-" and not Path(path).exists():
+            raise ConfigError(f"file '{path}' not found", source=key,
+                              hint="check the path (relative to the config file's folder)")
+    spec = None
+    if config.imu_grade is not None or config["imu.errors"]:
+        from insproc.pipeline.run import imu_spec
+
+        spec = imu_spec(config)
+    if config["pdr.coefficients"] is not None:
+        from insproc.pipeline.pdr import step_model_from_config
+
+        step_model_from_config(config)
+    message_log = config.imu.file is not None and is_mcap(config.imu.file)
+    has_gnss = config.gnss.file is not None
+    will_filter = config["filter.enabled"]
+    if will_filter is None and not message_log:   # a message log may bring GNSS: undecided
+        will_filter = has_gnss or config["zupt.enabled"] or config["nhc.enabled"] or \
+            bool(config["mag.heading"] and config.mag.file is not None)
+    if will_filter and config.imu.file is not None:
+        if config.mechanization != "ned":
+            raise ConfigError("the filter runs on the NED mechanization",
+                              source="nav.mechanization",
+                              hint="nav.mechanization: ned, or filter.enabled: false")
+        if spec is None:
+            raise ConfigError("the filter needs the IMU's noise model", source="imu.grade",
+                              hint="set imu.grade (" + ", ".join(IMU_GRADES) + ") or imu.errors")
+        import numpy as np
+
+        for triad, psd in (("accelerometer", spec.accel_noise_psd),
+                           ("gyroscope", spec.gyro_noise_psd)):
+            if not np.all(np.asarray(psd, dtype=float) > 0):
+                raise ConfigError(f"the filter needs the {triad} noise on every axis (its "
+                                  "process noise), and imu.errors gives none",
+                                  source=f"imu.errors.{triad}.noise",
+                                  hint="give imu.errors " + triad + " noise, or an imu.grade "
+                                       "(imu.errors then overrides its values)")
+    if config["imu.estimate_time_offset"] and not has_gnss and not message_log:
+        raise ConfigError("needs a GNSS log (gnss.file)", source="imu.estimate_time_offset")
+    if config["filter.autotune"] and config["filter.enabled"] is False:
+        raise ConfigError("autotune needs the Kalman filter, and filter.enabled is false",
+                          source="filter.autotune")
+    if config["pdr.aiding"] and config["odometry.file"] is not None:
+        raise ConfigError("pdr.aiding and wheel odometry both give the forward speed: "
+                          "choose one", source="pdr.aiding")

@@ -85,10 +85,11 @@ def test_findings_exit_1_and_json_parses(cli_runner, simulated, tmp_path):
     assert result.exit_code == 1, result.output
     record = json.loads(result.stdout)
     assert record["verdict"] == "errors" and record["exit_status"] == 1
-    assert record["counts_by_type"] == {"gap": 1, "duplicate_time": 1}
+    # as the run reads it: the record left out by the reader's repair, said as "repaired"
+    assert record["counts_by_type"] == {"gap": 1, "duplicate_time": 1, "repaired": 1}
     dup = next(e for e in record["events"] if e["type"] == "duplicate_time")
     t_dup = float(lines[500].split(",")[0])
-    assert dup["t_start"] == dup["t_end"] == t_dup and "identical values" in dup["detail"]
+    assert dup["t_start"] == dup["t_end"] == t_dup and "repeats" in dup["detail"]
     gap = next(e for e in record["events"] if e["type"] == "gap")
     assert gap["t_end"] - gap["t_start"] == pytest.approx(2.01, abs=1e-6)
     assert set(record) >= {"sensors", "thresholds", "counts_by_severity", "events"}
@@ -177,7 +178,7 @@ def test_unusable_input_exits_2(cli_runner, simulated, tmp_path, case):
         args = ["check", "--imu", tmp_path / "imu.csv"]
     fragments = {"missing": ["not found"], "empty": ["no data rows"], "no-input": ["no input log"],
                  "bad-config": ["superb"], "no-column": ["not found"],
-                 "all-garbage": ["no readable data rows"]}[case]
+                 "all-garbage": ["line has 2 fields but the header has 7"]}[case]
     assert_one_line_error(invoke(cli_runner, args), *fragments)
 
 

@@ -10,6 +10,7 @@ from insproc.cli.main import cli
 def _validate(tmp_path, text: str):
     path = tmp_path / "c.yaml"
     path.write_text(text)
+    (tmp_path / "x.csv").write_text("")        # validate checks that the inputs exist
     return CliRunner().invoke(cli, ["config", "validate", str(path)]), path
 
 

@@ -32,12 +32,18 @@ def check_command(ctx: click.Context, config: str | None, as_json: bool, all_eve
     the file and line).  Exit status: 0 clean (at most notes), 1 warnings or errors found,
     2 unusable input.
     """
-    from insproc.cli.common import finding_line, load_run_config
+    from insproc.cli.common import finding_line, load_run_config, readdress_key
     from insproc.cli.logs import log_argument
+    from insproc.errors import ConfigError
+    from insproc.pipeline.config import check_before_data
 
     overrides, origin = collect_overrides(params)
     config = log_argument(config, overrides, origin)    # `insproc check log.bag`: the log
     cfg = load_run_config(config, overrides, origin)
+    try:
+        check_before_data(cfg)              # what run refuses before it reads the logs
+    except ConfigError as exc:
+        raise readdress_key(exc, config, origin) from None
     report, findings = check_logs(cfg)
     if report.verdict != "clean":
         for finding in findings:
@@ -84,6 +90,7 @@ def check_logs(cfg):
                           hint="set imu.file, gnss.file or mag.file in the config, or pass "
                                "--imu/--gnss/--mag PATH")
     logs = read_logs(cfg)
+    logs.events += _reader_notes(logs)
     logs.events += check_physical(logs.cfg, logs.imu, logs.gnss, rows=logs.rows)
     checked = checked_logs(logs)
     report = checked.checks
@@ -93,6 +100,29 @@ def check_logs(cfg):
             imu = imu.between(cfg.start, cfg.end)
         report = input_checks(logs.cfg, imu, logs.gnss, logs.mag, tuple(logs.events))
     return report, checked.findings
+
+
+def _reader_notes(logs) -> list:
+    """The notes (severity info: lines skipped by the column map, ...) of the CSV logs the
+    run's reader read as they are: they change no verdict, the run does not say them, but
+    the check's report lists them (a repaired log's events are in ``logs.events`` already)."""
+    from insproc.errors import InsprocError
+    from insproc.io.mcap_input import is_mcap
+    from insproc.io.rawcsv import read_gnss_raw, read_imu_raw, read_mag_raw
+
+    repaired = {e.sensor for e in logs.events if e.type == "repaired"}
+    notes = []
+    for name, reader in (("imu", read_imu_raw), ("gnss", read_gnss_raw), ("mag", read_mag_raw)):
+        section = getattr(logs.cfg, name)
+        if section.file is None or str(section.file) == "-" or is_mcap(section.file) or \
+                name in repaired or getattr(logs, name) is None:
+            continue
+        try:
+            raw = reader(section.file, section.format)
+        except InsprocError:                # not a CSV log (RTKLIB .pos, NMEA): no notes
+            continue
+        notes += [e for e in raw.events if e.severity == "info"]
+    return notes
 
 
 def _imu_spec(cfg):

@@ -21,8 +21,17 @@ def show() -> None:
 @config_group.command("validate")
 @click.argument("config", type=click.Path(dir_okay=False))
 def validate(config: str) -> None:
-    """Check CONFIG (keys, values, units, column maps); exit 2 with the first problem."""
-    from insproc.cli.common import load_run_config
+    """Check CONFIG as `insproc run` does before it reads a log: keys, values, units, column
+    maps, the nested blocks (imu.errors, pdr.coefficients, ahrs), that the input files exist
+    and that the keys fit together (the filter's mechanization and noise model, the clock
+    offset's GNSS log, autotune); exit 2 with the first problem."""
+    from insproc.cli.common import load_run_config, readdress_key
+    from insproc.errors import ConfigError
+    from insproc.pipeline.config import check_before_data
 
-    load_run_config(config, {}, {})
+    cfg = load_run_config(config, {}, {})
+    try:
+        check_before_data(cfg)
+    except ConfigError as exc:
+        raise readdress_key(exc, config, {}) from None
     click.echo(f"{config}: ok")
