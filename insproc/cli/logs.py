@@ -61,6 +61,8 @@ def is_log(path: str) -> bool:
         return False
     if lower.endswith(LOG_SUFFIXES):
         return True
+    if not os.path.isfile(name):
+        return True                             # a FIFO or a device: the reader refuses it
     try:
         with open(name, "rb") as f:
             head = f.read(65536)
@@ -137,12 +139,19 @@ def read_logs(cfg, *, imu: bool = True, gnss: bool = True, mag: bool = True) -> 
 
     cfg, r_imu, r_gnss, r_mag, odometry = mcap_readers(cfg, read_imu, read_gnss, read_mag)
     out = CommandLogs(cfg=cfg, odometry=odometry, events=list(message_drop_events(cfg)))
+    tb = {"bases": {}, "max_bridge": float(cfg["integrity.max_bridge"])}    # sensors.timebase
     if imu and cfg.imu.file is not None:
-        out.imu = _read_or_repair(r_imu, "imu", cfg.imu, out.events, out.rows)
+        out.imu = _read_or_repair(r_imu, "imu", cfg.imu, out.events, out.rows, **tb)
     if gnss and cfg.gnss.file is not None:
-        out.gnss = _read_or_repair(r_gnss, "gnss", cfg.gnss, out.events, out.rows)
+        out.gnss = _read_or_repair(r_gnss, "gnss", cfg.gnss, out.events, out.rows, **tb)
     if mag and cfg.mag.file is not None:
-        out.mag = _read_or_repair(r_mag, "mag", cfg.mag, out.events, out.rows)
+        out.mag = _read_or_repair(r_mag, "mag", cfg.mag, out.events, out.rows, **tb)
+    from insproc.sensors.timebase import settle
+
+    logs, more = settle(tb["bases"], {"imu": out.imu, "gnss": out.gnss, "mag": out.mag},
+                        max_bridge=tb["max_bridge"])
+    out.imu, out.gnss, out.mag = logs["imu"], logs["gnss"], logs["mag"]
+    out.events += more
     return out
 
 

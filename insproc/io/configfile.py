@@ -16,6 +16,7 @@ from typing import Any
 import yaml
 
 from insproc.errors import ConfigError
+from insproc.io.limits import read_input
 
 __all__ = ["load_config_file", "line_of", "MAX_CONFIG_BYTES"]
 
@@ -80,7 +81,7 @@ def load_config_file(path: str | Path) -> tuple[dict[str, Any], dict[str, int]]:
             raise ConfigError("is a directory, not a config file", source=name)
         if size > MAX_CONFIG_BYTES:
             raise ConfigError(f"config file is {size} bytes; the limit is {MAX_CONFIG_BYTES}", source=name)
-        raw = p.read_bytes()
+        raw = read_input(p, MAX_CONFIG_BYTES, "config file", text=False)[1]
     except FileNotFoundError:
         raise ConfigError("config file not found", source=name) from None
     except PermissionError:

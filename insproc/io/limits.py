@@ -344,8 +344,8 @@ def _read_opened(stream: BinaryIO, source: str, limit: int, stored: int | None,
     return data
 
 
-def read_input(path: Any, max_bytes: int | None = None, what: str = "file"
-               ) -> tuple[str, bytes]:
+def read_input(path: Any, max_bytes: int | None = None, what: str = "file", *,
+               text: bool = True) -> tuple[str, bytes]:
     """(source name, bytes) of a text input: a path, or ``-`` for standard input; gzip and
     zstd are decompressed (module docstring for the limits).
 
@@ -357,6 +357,8 @@ def read_input(path: Any, max_bytes: int | None = None, what: str = "file"
         A ceiling below the configured one (:func:`max_input_bytes`).
     what : str
         What the input should be, for the refusal of a special file ("CSV file").
+    text : bool
+        False: the bytes as stored (a binary file): no decompression, no line limits.
 
     Raises
     ------
@@ -384,6 +386,13 @@ def read_input(path: Any, max_bytes: int | None = None, what: str = "file"
     limit = allowance(stored, ceiling)
     try:
         with open(path, "rb") as handle:
+            if not text:
+                if st.st_size > limit:
+                    raise _refuse_total(source, limit, stored, ceiling)
+                data = handle.read(limit + 1)
+                if len(data) > limit:
+                    raise _refuse_total(source, limit, stored, ceiling)
+                return source, data
             return source, _read_opened(handle, source, limit, stored, ceiling, st.st_size)
     except PermissionError:
         raise DataError(f"permission denied reading {source!r}", source,

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from insproc.errors import DataError
+from insproc.io.limits import check_file
 from insproc.io.mcap_input import (McapLog, McapOptions, MessageStreams, _pick_topics,
                                    _tf_channels)
 from insproc.io.mcap_stream import Channel, Schema
@@ -159,11 +160,11 @@ def _open(kind: str, target: Path, src: str):
     """An open rosbags reader (DataError when the bag cannot be opened)."""
     if not target.exists():
         raise DataError("cannot open: no such file or folder", src)
+    if not target.is_dir():
+        check_file(target, "ROS bag")          # a FIFO or a device is never opened
     try:
         if kind == "ros1":
-            from rosbags.rosbag1 import Reader
-
-            reader = Reader(target)
+            reader = _bounded_ros1_reader(target)
         elif target.is_dir():
             from rosbags.rosbag2 import Reader
 
@@ -183,6 +184,43 @@ def _open(kind: str, target: Path, src: str):
                 if kind == "ros1" and "index" in str(exc).lower() else None)
         raise DataError(f"cannot read as {what}: {_reason(exc)}", src, hint=hint) from None
     return reader
+
+
+def _bounded_ros1_reader(target: Path):
+    """A ROS 1 bag reader whose bz2 and lz4 chunks inflate to at most
+    ``min(MAX_CHUNK_BYTES, allowance(compressed bytes))`` (else the bag is damaged)."""
+    import bz2
+
+    import lz4.frame
+    from rosbags.rosbag1 import Reader
+    from rosbags.rosbag1.reader import ReaderError, decompressors
+
+    from insproc.io.limits import allowance
+    from insproc.io.mcap_stream import MAX_CHUNK_BYTES
+
+    def bounded(codec: str, datasize: int):
+        cap = min(MAX_CHUNK_BYTES, allowance(datasize))
+
+        def decompress(data: bytes) -> bytes:
+            if codec == "bz2":
+                out = bz2.BZ2Decompressor().decompress(data, max_length=cap + 1)
+            else:
+                out = lz4.frame.LZ4FrameDecompressor().decompress(data, max_length=cap + 1)
+            if len(out) > cap:
+                raise ReaderError(f"a {codec} chunk inflates to more than {cap} bytes (the "
+                                  f"limit for {datasize} compressed bytes)")
+            return out
+        return decompress
+
+    class BoundedReader(Reader):
+        def read_chunk(self):
+            chunk = super().read_chunk()
+            for codec in ("bz2", "lz4"):
+                if chunk.decompressor is decompressors.get(codec):
+                    return chunk._replace(decompressor=bounded(codec, chunk.datasize))
+            return chunk
+
+    return BoundedReader(target)
 
 
 def _reason(exc: BaseException) -> str:

@@ -32,6 +32,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from insproc.errors import DataError
+from insproc.io.limits import read_input
 
 __all__ = [
     "TimeMap",
@@ -82,11 +83,7 @@ def read_tag(path: str | os.PathLike[str]) -> TimeTag:
     """Read an RTKLIB ``.tag`` file (layout found from the file size and the records'
     monotony: 16- or 12-byte start time, 8- or 4-byte file positions)."""
     p = os.fspath(path)
-    try:
-        with open(p, "rb") as fh:
-            data = fh.read()
-    except OSError as exc:
-        raise DataError(f"cannot read the time-tag file: {exc.strerror}", p) from None
+    _, data = read_input(p, what="time-tag file", text=False)
     if len(data) < HEADER_BYTES + 12 or not data.startswith(b"TIMETAG"):
         raise DataError("not an RTKLIB time-tag file (no 'TIMETAG' header)", p)
     header = data[:HEADER_BYTES - 4].split(b"\0", 1)[0].decode("ascii", "replace").strip()
@@ -145,12 +142,14 @@ def row_end_offsets(path: str | os.PathLike[str], is_row) -> np.ndarray:
     """Byte offset just after each data row of a text log (``is_row(line)`` tells a data row
     from a header or comment line)."""
     ends = []
-    pos = 0
-    with open(os.fspath(path), "rb") as fh:
-        for line in fh:
-            pos += len(line)
-            if is_row(line):
-                ends.append(pos)
+    _, data = read_input(os.fspath(path), what="text log", text=False)
+    pos, size = 0, len(data)
+    while pos < size:
+        nl = data.find(b"\n", pos)
+        stop = size if nl < 0 else nl + 1
+        if is_row(data[pos:stop]):
+            ends.append(stop)
+        pos = stop
     return np.asarray(ends, dtype=np.int64)
 
 
