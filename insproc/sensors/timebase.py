@@ -421,8 +421,9 @@ def reconcile(bases: dict, logs: dict, *, offset_search: float = 30.0, max_bridg
                     f"the IMU's time stamps step back by {-b.step:.6g} s after t={b.t_before:.3f} s, "
                     f"the GNSS's do not: an IMU clock reset; continued by {b.shift + extra:+.6g} s "
                     f"(its sample interval bridging the break"
-                    + (f", plus {extra:+.4f} s" if extra else "") + " from the motion against the "
-                    f"GNSS: offset {est.offset:+.4f} +- {est.sigma:.4f} s)", 1))
+                    + (f", plus {extra:+.4f} s from" if extra else "; confirmed by")
+                    + f" the motion against the GNSS: offset {est.offset:+.4f} +- "
+                    f"{est.sigma:.4f} s)", 1))
                 continue
             note = ("the motion against the GNSS does not decide the IMU's clock offset after it"
                     + (f" ({est.note})" if est is not None and est.note else ""))
@@ -512,3 +513,16 @@ def drop_time_outliers(logs: dict, *, max_bridge: float = 60.0):
                        if e.type == "time_outlier"]
             out[name] = data.take(~base.excluded)
     return out, events
+
+
+def settle(bases: dict, logs: dict, *, max_bridge: float = 60.0):
+    """The last steps of a command's time bases, once every log is read: the resets of the
+    repaired logs (``bases``: per log its :class:`TimeBase`, None when its stamps needed
+    nothing) decided across the logs (:func:`reconcile`), then the absurd stamps of every
+    log left out (:func:`drop_time_outliers`) -> ``(logs, events)``."""
+    events: list = []
+    if any(b is not None for b in bases.values()):
+        logs, more = reconcile(bases, logs, max_bridge=max_bridge)
+        events += more
+    logs, more = drop_time_outliers(logs, max_bridge=max_bridge)
+    return logs, events + more

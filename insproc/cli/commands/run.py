@@ -136,19 +136,13 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     odometry_in = _odometry_input(cfg)
     if odometry_in.file is not None:        # a CSV replaces the odometry of a message log
         odometry = _read_or_repair(read_odometry, "odometry", odometry_in, read_events, rows, **tb)
-    if any(b is not None for b in bases.values()):     # clock resets decided across the logs
-        from insproc.sensors.timebase import reconcile
+    from insproc.sensors.timebase import settle
 
-        logs, more = reconcile(bases, {"imu": imu, "gnss": gnss, "mag": mag, "odometry": odometry},
-                               max_bridge=tb["max_bridge"])
-        imu, gnss, mag, odometry = (logs[k] for k in ("imu", "gnss", "mag", "odometry"))
-        read_events += more
-    from insproc.sensors.timebase import drop_time_outliers
-
-    logs, more = drop_time_outliers({"imu": imu, "gnss": gnss, "mag": mag, "odometry": odometry},
-                                    max_bridge=float(cfg["integrity.max_bridge"]))
+    # clock resets decided across the logs; absurd time stamps: bad records, left out
+    logs, more = settle(bases, {"imu": imu, "gnss": gnss, "mag": mag, "odometry": odometry},
+                        max_bridge=tb["max_bridge"])
     imu, gnss, mag, odometry = (logs[k] for k in ("imu", "gnss", "mag", "odometry"))
-    read_events += more                 # absurd time stamps: bad records, left out
+    read_events += more
     from insproc.integrity.physical import check_physical
 
     check_physical(cfg, imu, gnss, rows=rows)   # refused with file and line (run() again: findings)
