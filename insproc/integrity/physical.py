@@ -40,8 +40,9 @@ angular rate at rest
     (:data:`insproc.integrity.solution.ENVELOPES`: 180 deg/s for a car) on the 99th
     percentile, where the rates divided by 57.3 are not: also refused.
 GNSS sigmas
-    a position or velocity sigma of the GNSS log that is zero, negative or infinite (NaN
-    means "not given": the configured sigma is used): the first one is named with its line.
+    a position or velocity sigma of the GNSS log that is zero, negative, infinite or beyond
+    :data:`MAX_SIGMA` (NaN means "not given": the configured sigma is used): the first one
+    is named with its line.
 GNSS overlap
     a GNSS log none of whose epochs lies within 1 s of the IMU's span: both spans are named
     (``imu.time_offset``, ``*.format`` ``time`` offsets put them on one clock).
@@ -50,13 +51,18 @@ Findings
 --------
 sample rate
     a strapdown integrates the sampled rates; the motion between samples must be slow
-    against the interval.  Groves' book (sec. 5.5) puts the attitude, velocity and position
-    update of a vehicle's strapdown at 50 to 200 Hz; below :data:`MIN_RATE_HZ` of the platform
-    (50 Hz for a car, an aircraft, a robot or no platform; 100 Hz foot-mounted, whose stance
-    phases last 0.2 s; 25 Hz on a walker's body or in the hand; 10 Hz on a ship), a run
-    finishes but its trajectory is suspect.  On the simulated car drive of
-    tests/cli/test_check_agrees.py (a 90 deg turn at 10 deg/s) with 1 Hz GNSS the run keeps
-    the solution to the GNSS at 1 Hz, but between fixes the 1 Hz strapdown is off by metres.
+    against the interval.  Groves' book (ch. 5, the iteration rates of the navigation
+    equations) puts the attitude update of a vehicle's strapdown at 50 to 200 Hz, for its
+    dynamics and vibration (coning and sculling).  Below :data:`MIN_RATE_HZ` of the platform
+    (50 Hz for a car or an aircraft; 100 Hz foot-mounted, whose stance phases last 0.2 s;
+    25 Hz on a walker's body or in the hand; 20 Hz for a slow robot or rover and when no
+    platform is given, the rate of such logs as the 30 Hz Husky robot's; 10 Hz on a ship) a
+    run finishes, but its trajectory is suspect: a finding.  Measured on a simulated car
+    (tactical IMU, 15 m/s, two 90 deg turns at 15 deg/s, no vibration: a benign case) with a
+    20 s GNSS outage in the turns, the forward solution's largest horizontal error is 2.6 m
+    at 100 Hz, 2.6 m at 10 Hz and 3.6 m at 2 Hz (smoothed 0.29, 0.34, 0.52 m): smooth
+    simulated motion hides what a real car's vibration does at low rates; a 1 Hz log is
+    no strapdown input.
 """
 
 from __future__ import annotations
@@ -65,15 +71,27 @@ from typing import Any
 
 import numpy as np
 
-from insproc.errors import DataError
+from insproc.errors import DataError, InsprocError
 from insproc.integrity.events import IntegrityEvent
 from insproc.timeseries import ImuData
 from insproc.units import G0
 
-__all__ = ["SPECIFIC_FORCE_RANGE", "MIN_RATE_HZ", "MAX_INTERVAL_S", "MIN_INTERVAL_S",
-           "MAX_SPAN_S", "check_specific_force", "check_imu_samples", "check_time_units",
-           "check_angular_rate", "check_sample_rate", "check_gnss_sigmas", "check_overlap",
-           "check_physical"]
+__all__ = [
+    "MAX_INTERVAL_S",
+    "MAX_SIGMA",
+    "MAX_SPAN_S",
+    "MIN_INTERVAL_S",
+    "MIN_RATE_HZ",
+    "SPECIFIC_FORCE_RANGE",
+    "check_angular_rate",
+    "check_gnss_sigmas",
+    "check_imu_samples",
+    "check_overlap",
+    "check_physical",
+    "check_sample_rate",
+    "check_specific_force",
+    "check_time_units",
+]
 
 #: The median specific-force magnitude of a real log, as a range in units of G0.
 SPECIFIC_FORCE_RANGE = (0.5, 2.0)
@@ -90,6 +108,10 @@ _TIME_UNITS = (("ms", 1e-3), ("us", 1e-6), ("ns", 1e-9), ("s", 1.0))
 #: Plausible IMU sample intervals [s] (10 kHz .. 1 Hz), for naming a time unit.
 _PLAUSIBLE_INTERVAL_S = (1e-4, 1.0)
 
+#: Largest GNSS sigma that is one: position [m] (the Earth's radius), velocity [m/s] (a
+#: satellite's orbital speed); beyond, the file holds no sigma (1e300: the filter's
+#: innovation covariance loses its precision).
+MAX_SIGMA = {"position": 6.4e6, "velocity": 1e4}
 #: Lowest IMU rate for the strapdown per platform preset (configs/platforms) [Hz]; below it
 #: a run is flagged.  Other platforms and none: :data:`DEFAULT_MIN_RATE_HZ`.
 MIN_RATE_HZ = {"car": 50.0, "aircraft": 50.0, "robot": 20.0, "rover": 20.0, "ship": 10.0,
@@ -192,7 +214,9 @@ def check_time_units(imu: ImuData) -> float:
                         source=imu.source, hint=_time_unit_hint(dt))
     if span > MAX_SPAN_S:
         raise DataError(f"the IMU log spans {span:.4g} s ({span / 86400.0:.4g} days), more than "
-                        f"{MAX_SPAN_S:g} s", source=imu.source, hint=_time_unit_hint(dt))
+                        f"{MAX_SPAN_S:g} s, with samples {dt:.4g} s apart (median): time "
+                        "stamps far off the rest of the log", source=imu.source,
+                        hint="check the time column (time.start / time.end select a window)")
     return dt
 
 
@@ -293,19 +317,25 @@ def check_sample_rate(imu: ImuData, platform: str | None = None) -> list[Integri
         sensor="imu", channel="time", t_start=float(imu.time[0]), t_end=float(imu.time[-1]),
         type="sample_rate", severity="error", action="flagged", samples=len(imu),
         detail=(f"the IMU samples at {rate:.3g} Hz, below the {need:g} Hz the strapdown of "
-                f"{what} needs (Groves sec. 5.5: 50-200 Hz): the trajectory between GNSS fixes "
-                f"is suspect (platform; a faster IMU log)"))]
+                f"{what} needs (Groves: 50-200 Hz for a vehicle): the trajectory between GNSS "
+                f"fixes is suspect (set platform, or give a faster IMU log)"))]
+
+
+def _bad_sigmas(s: np.ndarray, largest: float) -> np.ndarray:
+    """Sigmas that are zero, negative, infinite or beyond ``largest`` (NaN: not given)."""
+    with np.errstate(invalid="ignore"):
+        return ~np.isnan(s) & ~(np.isfinite(s) & (s > 0) & (s <= largest))
 
 
 def _first_bad_sigma(gnss) -> tuple[int, str, float] | None:
-    """Index, name and value of the first sigma that is zero, negative or infinite."""
+    """Index, name and value of the first sigma that is no sigma (:data:`MAX_SIGMA`)."""
     first = None
     for name, attr in (("position", "sigma_r_n"), ("velocity", "sigma_v_n")):
         s = getattr(gnss, attr, None)
         if s is None:
             continue
         s = np.asarray(s, dtype=float)
-        bad = ~np.isnan(s) & ~(np.isfinite(s) & (s > 0))
+        bad = _bad_sigmas(s, MAX_SIGMA[name])
         rows = np.flatnonzero(bad.any(axis=1)) if s.ndim == 2 else np.flatnonzero(bad)
         if rows.size and (first is None or rows[0] < first[0]):
             k = int(rows[0])
@@ -316,21 +346,23 @@ def _first_bad_sigma(gnss) -> tuple[int, str, float] | None:
 
 def check_gnss_sigmas(gnss, *, lines=None) -> None:
     """DataError naming the first GNSS epoch whose position or velocity sigma is zero,
-    negative or infinite (NaN is "not given").  ``lines``: the line of each epoch in its file
+    negative, infinite or beyond :data:`MAX_SIGMA` (NaN is "not given").  ``lines``: the
+    line of each epoch in its file
     (None: the epoch is named by its number and time)."""
     bad = _first_bad_sigma(gnss)
     if bad is None:
         return
     k, name, value = bad
     s = np.asarray(getattr(gnss, "sigma_r_n" if name == "position" else "sigma_v_n"), float)
-    count = int(np.count_nonzero((~np.isnan(s) & ~(np.isfinite(s) & (s > 0))).any(axis=-1)
-                                 if s.ndim == 2 else ~np.isnan(s) & ~(np.isfinite(s) & (s > 0))))
+    wrong = _bad_sigmas(s, MAX_SIGMA[name])
+    count = int(np.count_nonzero(wrong.any(axis=-1) if s.ndim == 2 else wrong))
     line = None
     if lines is not None and k < len(lines):
         line = int(lines[k])
     where = "" if line is not None else f" (epoch {k + 1})"
     raise DataError(f"a GNSS {name} sigma of {value:g}{where} at t={float(gnss.time[k]):.3f} s: "
-                    f"a sigma must be positive and finite ({count} epoch"
+                    f"a sigma must be positive and finite, at most {MAX_SIGMA[name]:g} "
+                    f"{'m' if name == 'position' else 'm/s'} ({count} epoch"
                     f"{'s' if count != 1 else ''} so)", source=getattr(gnss, "source", None),
                     line=line, hint="check the sigma columns and their unit (gnss.format); "
                                     "leave a sigma empty for gnss.sigma / gnss.velocity_sigma")
@@ -359,7 +391,7 @@ def _lines_of(rows: dict | None, name: str):
         return None
     try:
         return log.lines()
-    except Exception:        # the lines are for the message only: none rather than a failure
+    except (OSError, ValueError, InsprocError):     # for the message only: none, no failure
         return None
 
 

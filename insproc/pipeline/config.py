@@ -545,7 +545,8 @@ def check_before_data(config: RunConfig) -> None:
     ``insproc config validate``, ``check`` and ``run`` call it, so that a config one accepts
     the others do not refuse for its keys later.
 
-    Checked: the input files exist (imu, gnss, mag, odometry; ``-`` is stdin); the IMU error
+    Checked: the input files exist and are files or bags (imu, gnss, mag, odometry; ``-``
+    is stdin); the IMU error
     spec of imu.grade / imu.errors parses (the nested datasheet block, units included); the
     step-length coefficients (pdr.coefficients) parse; a run that will filter (filter.enabled,
     or by default with a GNSS log, zupt, nhc or a magnetic heading) has the NED mechanization
@@ -562,9 +563,14 @@ def check_before_data(config: RunConfig) -> None:
 
     for key in ("imu.file", "gnss.file", "mag.file", "odometry.file"):
         path = config[key]
-        if path is not None and str(path) != "-" and not Path(path).exists():
+        if path is None or str(path) == "-":
+            continue
+        if not Path(path).exists():
             raise ConfigError(f"file '{path}' not found", source=key,
                               hint="check the path (relative to the config file's folder)")
+        if Path(path).is_dir() and not is_mcap(path):         # a ROS 2 bag is a folder
+            raise ConfigError(f"'{path}' is a directory, not a log file", source=key,
+                              hint="give the path of a log file (CSV, MCAP, ROS bag)")
     spec = None
     if config.imu_grade is not None or config["imu.errors"]:
         from insproc.pipeline.run import imu_spec
