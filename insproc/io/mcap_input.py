@@ -499,6 +499,15 @@ class MessageStreams:
             st = self.streams[name] = _Stream(name, topic, msg_type)
         _decode_input(name, msg_type, buf, start, length, log_time, self.opts, st, encoding)
 
+    def lost(self, name: str, topic: str, msg_type: str, count: int, reason: str) -> None:
+        """Count ``count`` messages of input ``name`` that could not be read (a corrupt
+        chunk) as read and dropped for ``reason``."""
+        st = self.streams.get(name)
+        if st is None:
+            st = self.streams[name] = _Stream(name, topic, msg_type)
+        st.read += count
+        st.drops[reason] += count
+
     def add_tf(self, topic: str, msg_type: str, buf: bytes, start: np.ndarray,
                length: np.ndarray) -> None:
         """Decode transform messages (a message that does not decode is counted)."""
@@ -846,7 +855,9 @@ def read_mcap(path: str | os.PathLike[str], options: McapOptions | None = None) 
     streams = MessageStreams(src, opts)
     all_topics: dict[str, str] = {}
     corrupt: list[dict] = []
+    channels_seen: dict = {}
     for schemas, channels, batch in iter_batches(path, wanted, corrupt):
+        channels_seen = channels
         for c in channels.values():
             s = schemas.get(c.schema_id)
             all_topics[c.topic] = s.name if s is not None else "(no schema)"
@@ -858,9 +869,12 @@ def read_mcap(path: str | os.PathLike[str], options: McapOptions | None = None) 
             if cid in batch.start:
                 streams.add_tf(channels[cid].topic, mtype, batch.buf, batch.start[cid],
                                batch.length[cid])
-    for c in corrupt:
-        logging.getLogger(__name__).warning("%s: the chunk at byte %d is corrupt (%s): its "
-                                            "messages are dropped", src, c["offset"], c["reason"])
+    for c in corrupt:              # the messages of the inputs it held, counted as dropped
+        for name, (cid, mtype) in state["chosen"].items():
+            if c["messages"].get(cid):
+                streams.lost(name, channels_seen[cid].topic, mtype, c["messages"][cid],
+                             f"corrupt_chunk_at_byte_{c['offset']}")
+                c["attributed"] = True
     try:
         log = streams.finish(set(state["chosen"]), all_topics)
     except DataError as exc:
@@ -869,6 +883,19 @@ def read_mcap(path: str | os.PathLike[str], options: McapOptions | None = None) 
         raise DataError(f"{exc.message}; {len(corrupt)} corrupt chunk(s) dropped, the first "
                         f"at byte {corrupt[0]['offset']} ({corrupt[0]['reason']})", src,
                         hint=exc.hint) from None
+    if corrupt:
+        lost = [n for n in (opts.required or ("imu", "gnss", "mag", "odometry"))
+                if getattr(log, n, None) is None]
+        if lost and (opts.required or len(lost) == 4):
+            raise DataError(f"no {' or '.join(lost)} messages left: {len(corrupt)} corrupt "
+                            f"chunk(s) dropped, the first at byte {corrupt[0]['offset']} "
+                            f"({corrupt[0]['reason']})", src,
+                            hint="the log is damaged; `mcap recover` may rescue the rest")
+    for c in corrupt:
+        if not c.get("attributed"):
+            logging.getLogger(__name__).warning(
+                "%s: the chunk at byte %d is corrupt (%s): its messages are dropped", src,
+                c["offset"], c["reason"])
     if corrupt:
         log.info["corrupt_chunks"] = corrupt
     return log
@@ -1048,6 +1075,8 @@ def message_drop_events(cfg) -> list:
                        f"{rec['log']} dropped: {reason.replace('_', ' ')}"))
     for log, chunks in sorted((cfg.raw.get("corrupt_chunks") or {}).items()):
         for c in chunks:
+            if c.get("attributed"):
+                continue                        # counted in its inputs' drops above
             events.append(IntegrityEvent(
                 sensor="log", channel="*", t_start=None, t_end=None, type="dropped_message",
                 severity="warning", action="excluded",

@@ -40,6 +40,7 @@ __all__ = ["MAGIC", "Schema", "Channel", "Batch", "iter_batches", "is_mcap"]
 MAGIC = b"\x89MCAP0\r\n"
 
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+OP_MESSAGE_INDEX = 0x07
 OP_DATA_END = 0x0F
 
 _U16 = struct.Struct("<H")
@@ -161,7 +162,8 @@ def _decompress(compression: str, data: bytes, size: int, source: str) -> bytes:
             if compression == "zstd":
                 import zstandard
 
-                with zstandard.ZstdDecompressor().stream_reader(data) as reader:
+                with zstandard.ZstdDecompressor().stream_reader(data, read_across_frames=True) \
+                        as reader:
                     out = reader.read(size + 1)
             else:
                 import lz4.frame
@@ -291,7 +293,9 @@ def iter_batches(
         (default: all).
     corrupt : list, optional
         Where to record the corrupt chunks (dicts ``offset`` [byte of the chunk record],
-        ``reason``), whose messages are then dropped; None: a corrupt chunk is a DataError.
+        ``reason``, ``messages``: channel id -> messages lost, from the chunk's message
+        index records when the writer wrote them), whose messages are then dropped; None: a
+        corrupt chunk is a DataError.
 
     Yields
     ------
@@ -324,6 +328,7 @@ def iter_batches(
         offset = len(MAGIC)
         loose = _Collector()
         loose_buf = bytearray()
+        lost: dict | None = None            # messages per channel of the last corrupt chunk
         while True:
             header = fh.read(9)
             if not header:
@@ -348,6 +353,8 @@ def iter_batches(
                                 f"(a record of {n} bytes starts at byte {offset})", source,
                                 hint="the records before it can be rescued with `mcap recover`")
             at, offset = offset, offset + 9 + n
+            if op != OP_MESSAGE_INDEX:
+                lost = None
             if op == OP_CHUNK:
                 if loose.items:
                     yield schemas, channels, loose.batch(bytes(loose_buf))
@@ -367,7 +374,8 @@ def iter_batches(
                     if corrupt is None:
                         raise DataError(f"the chunk at byte {at} is corrupt: {exc}", source,
                                         hint="its messages cannot be read") from None
-                    corrupt.append({"offset": at, "reason": str(exc)})
+                    corrupt.append({"offset": at, "reason": str(exc), "messages": {}})
+                    lost = corrupt[-1]["messages"]
                     continue
                 if len(channels) != before and wanted is not None:
                     ids = wanted(schemas, channels)
@@ -377,7 +385,12 @@ def iter_batches(
                             if cid not in ids:
                                 del d[cid]
                 yield schemas, channels, batch
-            elif op == OP_MESSAGE:
+            elif op == OP_MESSAGE_INDEX and lost is not None:
+                if n >= 6:                  # the index of the corrupt chunk just before
+                    cid, size = struct.unpack_from("<HI", body, 0)
+                    lost[cid] = lost.get(cid, 0) + min(size, n - 6) // 16
+                continue
+            if op == OP_MESSAGE:
                 if n < 22:
                     raise DataError("message record too short", source)
                 cid, _seq, log_time, _pub = _MSG.unpack_from(body, 0)
