@@ -38,7 +38,8 @@ import numpy as np
 from insproc.integrity.events import IntegrityEvent
 
 __all__ = ["MODULI", "MAX_OUTLIER_RUN", "TimeBreak", "TimeBase", "repair_time", "unwrap",
-           "shift_after", "reconcile", "outlier_mask", "segment_starts"]
+           "shift_after", "reconcile", "outlier_mask", "segment_starts", "repair_raw_time",
+           "drop_time_outliers", "drop_beyond_imu", "settle", "base_events"]
 
 #: Moduli of the tick counters tried [s]: 2^16, 2^24, 2^32, 2^64 ticks of 1 ns, 1 us, 1 ms, 1 s.
 MODULI = tuple(sorted(float(2 ** k) * unit for k in (16, 24, 32, 64) for unit in (1e-9, 1e-6, 1e-3, 1.0)))
@@ -525,4 +526,45 @@ def settle(bases: dict, logs: dict, *, max_bridge: float = 60.0):
         logs, more = reconcile(bases, logs, max_bridge=max_bridge)
         events += more
     logs, more = drop_time_outliers(logs, max_bridge=max_bridge)
+    events += more
+    logs, more = drop_beyond_imu(logs, max_bridge=max_bridge)
     return logs, events + more
+
+
+def drop_beyond_imu(logs: dict, *, max_bridge: float = 60.0):
+    """The aiding logs (every log but ``imu``) without the records that a step of their
+    stamps longer than ``max_bridge`` [s] puts outside the IMU log's span (a clock that
+    jumped: nothing relates those records to the IMU's time), one ``time_break`` event
+    (``excluded``) per step -> ``(logs, events)``."""
+    imu = logs.get("imu")
+    out, events = dict(logs), []
+    if imu is None or len(imu) < 2:
+        return out, events
+    lo, hi = float(imu.time[0]), float(imu.time[-1])
+    for name, data in logs.items():
+        if name == "imu" or data is None or len(data) < 2:
+            continue
+        t = np.asarray(data.time, dtype=np.float64)
+        d = np.diff(t)
+        drop = np.zeros(t.size, dtype=bool)
+        for k in np.flatnonzero(d > max_bridge):
+            after = np.arange(t.size) > k
+            if t[k] <= hi and t[k + 1] > hi:            # a jump past the IMU's end
+                part = after & (t > hi)
+            elif t[k] < lo and t[k + 1] >= lo:          # from before the IMU's start
+                part = ~after & (t < lo)
+            else:
+                continue
+            count = int(np.count_nonzero(part & ~drop))
+            if not count:
+                continue
+            drop |= part
+            where = f"{data.source}: " if getattr(data, "source", None) else ""
+            events.append(_event(
+                name, float(t[k]), float(t[k + 1]), "time_break", "error", "excluded",
+                f"{where}the {name} time stamps step {d[k]:.6g} s forward after t={t[k]:.3f} s: "
+                f"{count} record{'s' if count != 1 else ''} outside the IMU log "
+                f"({lo:.3f} .. {hi:.3f} s) left out", count))
+        if drop.any():
+            out[name] = data.take(~drop) if not drop.all() else None
+    return out, events

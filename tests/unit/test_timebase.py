@@ -149,3 +149,19 @@ def test_an_imu_reset_without_gnss_cannot_be_related():
 
 def test_moduli_are_powers_of_two_of_the_usual_ticks():
     assert 4294.967296 in MODULI and 65.536 in MODULI and 16.777216 in MODULI
+
+
+def test_aiding_records_a_clock_jump_puts_beyond_the_imu_are_left_out():
+    from insproc.sensors.timebase import settle
+
+    t_imu = 1000.0 + DT * np.arange(20000)           # 1000 .. 1200 s
+    t_gnss = 1000.0 + np.arange(200.0)
+    t_gnss[100:] += 3 * 3600.0                         # the GNSS clock jumps 3 h
+    logs, events = settle({}, {"imu": _imu(t_imu), "gnss": _gnss(t_gnss)})
+    assert len(logs["gnss"]) == 100 and logs["gnss"].time[-1] == 1099.0
+    assert [(e.sensor, e.type, e.action, e.samples) for e in events] == [
+        ("gnss", "time_break", "excluded", 100)]
+    # an outage inside the IMU's span is no jump
+    t_gnss = np.r_[1000.0 + np.arange(50.0), 1150.0 + np.arange(50.0)]
+    logs, events = settle({}, {"imu": _imu(t_imu), "gnss": _gnss(t_gnss)})
+    assert events == [] and len(logs["gnss"]) == 100
