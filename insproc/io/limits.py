@@ -286,6 +286,7 @@ def _gather(pieces: Iterator[bytes], source: str, limit: int, stored: int | None
     since_newline = 0           # bytes after the last newline
     blank_run = 0               # bytes of whole pieces that are blank space
     data_seen = False
+    line_start = True           # the piece starts a line
     for piece in pieces:
         total += len(piece)
         if total > limit:
@@ -305,8 +306,11 @@ def _gather(pieces: Iterator[bytes], source: str, limit: int, stored: int | None
                                 hint="a log holds rows of data, not empty lines")
         else:
             blank_run = 0
-            if not data_seen:
-                data_seen = _DATA_LINE.search(piece) is not None
+            if not data_seen:                   # from the first line that starts here
+                start = 0 if line_start else piece.find(b"\n") + 1
+                data_seen = start > 0 or line_start
+                data_seen = data_seen and _DATA_LINE.search(piece, start) is not None
+        line_start = piece.endswith(b"\n")
         if not data_seen and total > MAX_BLANK_BYTES:
             raise DataError(f"no line of data in the first {MAX_BLANK_BYTES} bytes (only blank "
                             "or comment lines)", source,
