@@ -11,7 +11,8 @@ Checks (all thresholds in :class:`InputCheckThresholds`)
 time (every log)
     non-finite times; duplicated times and time going backwards (the samples that are not
     after every earlier one are excluded, the rest form the strictly increasing time base
-    of the other checks); gaps longer than ``gap_factor`` x the nominal (median) interval;
+    of the other checks; a step back that is a tick counter's wrap or a clock reset, as
+    :func:`insproc.sensors.timebase.repair_time` finds them, is named so); gaps longer than ``gap_factor`` x the nominal (median) interval;
     stretches whose median interval differs from the nominal one by more than
     ``rate_change_tolerance`` (a rate change); a jitter note when the 1st-99th percentile of
     the intervals strays more than ``jitter_tolerance`` from the nominal one.
@@ -278,6 +279,26 @@ class _TimeBase:
     nominal: float            # nominal (median) interval [s]; NaN with fewer than 2 samples
 
 
+def _time_breaks(t: np.ndarray) -> dict:
+    """Breaks of a time base (insproc.sensors.timebase.repair_time) by their first record."""
+    from insproc.sensors.timebase import repair_time
+
+    return {b.index: b for b in repair_time(t).breaks if b.kind in ("wrap", "reset")}
+
+
+def _break_cause(breaks: dict, first: int) -> str | None:
+    """What a run of records not after the latest time starting at ``first`` is, when it
+    starts at a break of the time base: a tick counter's wrap or a clock reset."""
+    b = breaks.get(first)
+    if b is None:
+        return None
+    if b.kind == "wrap":
+        return (f"here; it is a tick counter's wrap (modulus {b.modulus:.9g} s), which "
+                "insproc run unwraps")
+    return ("here; it is a clock reset (a step back the log does not return from), which "
+            "insproc run continues across (insproc.sensors.timebase)")
+
+
 @_quiet
 def _time_checks(time: np.ndarray, sensor: str, th: InputCheckThresholds,
                  values: np.ndarray | None = None) -> tuple[list[IntegrityEvent], _TimeBase]:
@@ -302,6 +323,7 @@ def _time_checks(time: np.ndarray, sensor: str, th: InputCheckThresholds,
     ok = tf > prev_max
     keep[idx[ok]] = True
     ok_pos = np.flatnonzero(ok)
+    breaks = None                       # the time base's breaks, when a long run needs them
     for s, e in zip(*_runs(~ok)):
         seg = tf[s:e + 1]
         latest = float(prev_max[s])
@@ -320,11 +342,16 @@ def _time_checks(time: np.ndarray, sensor: str, th: InputCheckThresholds,
                 "are excluded (insproc run needs strictly increasing times)", count))
         else:
             low = float(np.min(seg))
+            cause = None
+            if count > 1:
+                breaks = _time_breaks(t) if breaks is None else breaks
+                cause = _break_cause(breaks, int(idx[s]))
             events.append(_event(
                 sensor, "time", low, latest, "time_backwards", "error", "excluded",
                 f"time goes back from {latest:.6f} s to {float(seg[0]):.6f} s "
                 f"({latest - float(seg[0]):.6g} s); {count} sample(s) not after the latest time "
-                "are excluded (sort the log by time, or fix the logger's clock)", count))
+                "are excluded " + (cause or "(sort the log by time, or fix the logger's clock)"),
+                count))
     tk = tf[ok]
     if tk.size < 2:
         return events, _TimeBase(keep, float("nan"))

@@ -165,3 +165,18 @@ def test_aiding_records_a_clock_jump_puts_beyond_the_imu_are_left_out():
     t_gnss = np.r_[1000.0 + np.arange(50.0), 1150.0 + np.arange(50.0)]
     logs, events = settle({}, {"imu": _imu(t_imu), "gnss": _gnss(t_gnss)})
     assert events == [] and len(logs["gnss"]) == 100
+
+
+def test_the_input_checks_name_a_wrap_and_a_reset():
+    from insproc.integrity.inputs import check_time
+
+    t = 1000.0 + DT * np.arange(20000)
+    wrapped = (np.round(t * 1000).astype(np.int64) % 2**16) / 1000.0
+    reset = t.copy()
+    reset[8000:] -= 800.0
+    out_of_order = t.copy()
+    out_of_order[500] -= 0.5
+    for stamps, words in ((wrapped, "tick counter's wrap (modulus 65.536 s)"),
+                          (reset, "clock reset"), (out_of_order, "sort the log by time")):
+        back = [e for e in check_time(stamps) if e.type == "time_backwards"]
+        assert back and all(words in e.detail for e in back), [e.detail for e in back]
