@@ -1,0 +1,123 @@
+"""Hostile inputs through `insproc run`, `check` and `inspect` in their own processes: each
+bomb refused with exit 2 and one stderr line, at a peak RSS of at most 200 MB (measured by
+wait4 for that process); a flipped byte in an MCAP chunk dropped and said with its offset."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests import bombs
+
+PEAK_RSS_MB = 200.0
+COMMANDS = ("run", "check", "inspect")
+
+
+def run_measured(args: list[str], cwd: Path, timeout_s: float = 60.0) -> tuple[int, str, float]:
+    """(exit status, stderr, peak RSS [MB]) of ``python -m insproc.cli.main ARGS``."""
+    err_path = cwd / f"stderr-{time.monotonic_ns()}.txt"
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+    with open(err_path, "wb") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "insproc.cli.main", *args], cwd=cwd,
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=err, env=env)
+    deadline = time.monotonic() + timeout_s
+    while True:
+        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+        if pid:
+            break
+        if time.monotonic() > deadline:
+            proc.kill()
+            os.wait4(proc.pid, 0)
+            proc.returncode = -9
+            pytest.fail(f"insproc {' '.join(args)} still running after {timeout_s} s")
+        time.sleep(0.02)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return proc.returncode, err_path.read_text(), usage.ru_maxrss / 1024.0
+
+
+def command(name: str, path: Path, out: Path) -> list[str]:
+    if name == "run":
+        return ["run", "--imu", str(path), "-o", str(out), "--overwrite", "--no-plots",
+                "--imu-grade", "consumer", "--init-pos", "45,5.7,100", "--init-att", "0,0,0"]
+    if name == "check":
+        return ["check", "--imu", str(path), "--imu-grade", "consumer"]
+    return ["inspect", str(path)]
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    return tmp_path_factory.mktemp("bombs")
+
+
+@pytest.fixture(scope="module")
+def built(folder):
+    return bombs.build(folder / "in")
+
+
+WORDS = {"gzip_blank_lines": "blank lines", "sparse_2gb": "sparse",
+         "fifo": "FIFO", "dev_zero": "character device",
+         "mcap_lz4_declares_2gb": "declares 2147483648 bytes",
+         "mcap_zstd_inflates_2gb": "inflates to more than"}
+
+
+@pytest.mark.parametrize("cmd", COMMANDS)
+@pytest.mark.parametrize("bomb", sorted(WORDS))
+def test_bomb_is_refused_in_one_line_with_bounded_memory(built, folder, bomb, cmd):
+    path = built[bomb]
+    rc, err, peak_mb = run_measured(command(cmd, path, folder / f"out-{bomb}"), folder)
+    lines = err.strip().splitlines()
+    assert rc == 2, err
+    assert len(lines) == 1 and lines[0].startswith("insproc: error: "), err
+    assert WORDS[bomb] in lines[0] and path.name in lines[0]
+    assert peak_mb <= PEAK_RSS_MB, f"{bomb} {cmd}: peak RSS {peak_mb:.0f} MB"
+    assert not (folder / f"out-{bomb}" / "run.json").exists()
+
+
+@pytest.fixture(scope="module")
+def flipped(folder):
+    ok = bombs.imu_mcap(folder / "ok.mcap", seconds=30.0)
+    path = folder / "flipped.mcap"
+    offset, lost = bombs.flip_in_chunk(ok, path, which=3)
+    return path, offset, lost
+
+
+@pytest.mark.parametrize("cmd", COMMANDS)
+def test_flipped_byte_in_a_chunk_is_dropped_and_said(flipped, folder, cmd):
+    path, offset, lost = flipped
+    out = folder / f"out-flipped-{cmd}"
+    rc, err, _ = run_measured(command(cmd, path, out), folder)
+    said = [line for line in err.splitlines() if f"corrupt_chunk_at_byte_{offset}" in line]
+    assert said and all(str(path.name) in line for line in said), err
+    assert "Traceback" not in err
+    if cmd == "check":
+        assert rc == 1, err
+    else:
+        assert rc in (0, 1), err
+    if cmd == "run":
+        events = json.loads((out / "integrity.json").read_text())
+        text = json.dumps(events)
+        assert f"corrupt chunk at byte {offset}" in text
+        record = json.loads((out / "run.json").read_text())
+        assert f"corrupt_chunk_at_byte_{offset}" in json.dumps(record)
+        dropped = sum(v for k, v in _find_drops(record) if k == f"corrupt_chunk_at_byte_{offset}")
+        assert dropped == lost
+
+
+def _find_drops(node):
+    """(reason, count) of every ``dropped`` mapping in a JSON tree."""
+    if isinstance(node, dict):
+        for k, v in node.items():
+            if k == "dropped" and isinstance(v, dict):
+                yield from ((r, c) for r, c in v.items() if isinstance(c, int))
+            else:
+                yield from _find_drops(v)
+    elif isinstance(node, list):
+        for v in node:
+            yield from _find_drops(v)
