@@ -372,7 +372,10 @@ def reconcile(bases: dict, logs: dict, *, offset_search: float = 30.0, max_bridg
     dt_imu = imu_base.nominal if imu_base is not None else 0.0
     used = {name: set() for name in resets}
     imu_resets = resets.get("imu", [])
+    moved = {name: 0.0 for name in resets}     # shifts applied here to each log, so far
     for i, b in enumerate(imu_resets):
+        # the stamps of this break as the log now has them
+        b = replace(b, t_before=b.t_before + moved["imu"], t_after=b.t_after + moved["imu"])
         matched, others = [], []
         for name, brs in resets.items():
             if name == "imu" or logs.get(name) is None:
@@ -380,11 +383,13 @@ def reconcile(bases: dict, logs: dict, *, offset_search: float = 30.0, max_bridg
             tol = bases[name].nominal + 2.0 * dt_imu
             # the same moment, and the IMU's shift continues the log (records lost at the
             # reset are a gap of it, within max_bridge)
-            hit = [j for j, o in enumerate(brs) if j not in used[name]
+            now = [replace(o, t_before=o.t_before + moved[name], t_after=o.t_after + moved[name])
+                   for o in brs]
+            hit = [j for j, o in enumerate(now) if j not in used[name]
                    and abs(o.t_before - b.t_before) <= tol
                    and 0.0 < o.t_after - o.shift + b.shift - o.t_before <= max_bridge]
             if hit:
-                matched.append((name, brs[hit[0]]))
+                matched.append((name, now[hit[0]]))
                 used[name].add(hit[0])
             else:
                 t = logs[name].time
@@ -393,7 +398,8 @@ def reconcile(bases: dict, logs: dict, *, offset_search: float = 30.0, max_bridg
         if matched and not others:
             for name, o in matched:
                 delta = b.shift - o.shift
-                logs[name], lost = shift_after(logs[name], o.t_after, delta)
+                logs[name], _ = shift_after(logs[name], o.t_after, delta)
+                moved[name] += delta
             names = ", ".join(["imu"] + [m for m, _ in matched])
             events.append(_event("imu", b.t_before, b.t_after, "clock_reset", "warning", "shifted",
                                  f"every log ({names}) steps back by {-b.step:.6g} s after "
@@ -401,7 +407,7 @@ def reconcile(bases: dict, logs: dict, *, offset_search: float = 30.0, max_bridg
                                  f"IMU's shift of {b.shift:+.6g} s", 1))
             continue
         gnss = logs.get("gnss")
-        end = imu_resets[i + 1].t_before if i + 1 < len(imu_resets) else np.inf
+        end = imu_resets[i + 1].t_before + moved["imu"] if i + 1 < len(imu_resets) else np.inf
         note = "no GNSS log to confirm the shift"
         if gnss is not None and len(gnss) and "gnss" not in [m for m, _ in matched]:
             imu = logs["imu"]
@@ -413,10 +419,18 @@ def reconcile(bases: dict, logs: dict, *, offset_search: float = 30.0, max_bridg
                 f_b, w_b = seg.as_rates()
                 est = imu_time_offset(seg.time, w_b, f_b, g.time, g.L_a, g.lambda_a, g.v_ea_n,
                                       max_shift=offset_search)
-            if est is not None and est.offset is not None and est.confidence >= OFFSET_DECIDED:
-                extra = float(est.offset) if abs(est.offset) > float(est.sigma or 0.0) else 0.0
+            decided = est is not None and est.offset is not None and est.sigma is not None \
+                and est.confidence >= OFFSET_DECIDED
+            extra = float(est.offset) if decided and abs(est.offset) > est.sigma else 0.0
+            if decided and extra < -0.5 * dt_imu:
+                # earlier than the continuation: into the records before the break
+                decided = False
+                note = (f"the motion against the GNSS puts the IMU after it {-extra:.4f} s "
+                        "before its continuation, into the records before it")
+            if decided:
                 if extra:
                     logs["imu"], _ = shift_after(logs["imu"], b.t_after, extra)
+                    moved["imu"] += extra
                 events.append(_event(
                     "imu", b.t_before, b.t_after + extra, "clock_reset", "warning", "shifted",
                     f"the IMU's time stamps step back by {-b.step:.6g} s after t={b.t_before:.3f} s, "
@@ -426,8 +440,10 @@ def reconcile(bases: dict, logs: dict, *, offset_search: float = 30.0, max_bridg
                     + f" the motion against the GNSS: offset {est.offset:+.4f} +- "
                     f"{est.sigma:.4f} s)", 1))
                 continue
-            note = ("the motion against the GNSS does not decide the IMU's clock offset after it"
-                    + (f" ({est.note})" if est is not None and est.note else ""))
+            if est is None or est.offset is None or est.sigma is None \
+                    or est.confidence < OFFSET_DECIDED:
+                note = ("the motion against the GNSS does not decide the IMU's clock offset "
+                        "after it" + (f" ({est.note})" if est is not None and est.note else ""))
         elif others:
             note = f"{', '.join(others)} do not step back with it"
         events.append(_event(
@@ -441,6 +457,7 @@ def reconcile(bases: dict, logs: dict, *, offset_search: float = 30.0, max_bridg
         for j, o in enumerate(brs):
             if j in used[name]:
                 continue
+            o = replace(o, t_before=o.t_before + moved[name], t_after=o.t_after + moved[name])
             data = logs[name]
             keep = np.asarray(data.time) < o.t_after
             lost = int(np.count_nonzero(~keep))

@@ -180,3 +180,19 @@ def test_the_input_checks_name_a_wrap_and_a_reset():
                           (reset, "clock reset"), (out_of_order, "sort the log by time")):
         back = [e for e in check_time(stamps) if e.type == "time_backwards"]
         assert back and all(words in e.detail for e in back), [e.detail for e in back]
+
+
+def test_two_logger_resets_in_a_row_are_both_continued():
+    t_imu = 1000.0 + DT * np.arange(30000)
+    t_gnss = 1000.0 + np.arange(300.0)
+    raw_imu, raw_gnss = t_imu.copy(), t_gnss.copy()
+    for at, back in ((1080.0, 500.0), (1200.0, 90.0)):
+        raw_imu[t_imu >= at] -= back
+        raw_gnss[t_gnss >= at] -= back
+    keep = (t_gnss < 1080.0) | (t_gnss >= 1082.0)          # two GNSS epochs lost at the first
+    bases = {"imu": repair_time(raw_imu), "gnss": repair_time(raw_gnss[keep])}
+    logs, events = reconcile(bases, {"imu": _imu(bases["imu"].time),
+                                     "gnss": _gnss(bases["gnss"].time)})
+    assert [(e.type, e.action) for e in events] == [("clock_reset", "shifted")] * 2
+    assert np.max(np.abs(logs["imu"].time - t_imu)) < 1e-9
+    assert np.max(np.abs(logs["gnss"].time - t_gnss[keep])) < 1e-9
