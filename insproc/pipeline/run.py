@@ -456,6 +456,8 @@ def _merged(parts: list, offsets: list[int]) -> RunResult:
                         for k in (first.stats.get("timings") or {})}
     traj = Trajectory.concatenate([whole(r.trajectory) for r in results])
     stats["output_epochs"] = len(traj)
+    if "final_bias" in results[-1].stats:           # the end of the log: the last segment's
+        stats["final_bias"] = results[-1].stats["final_bias"]
     info = dict(first.info)
     info["window"] = {"start": float(traj.time[0]), "end": float(results[-1].info["window"]["end"])}
     return RunResult(
