@@ -44,7 +44,7 @@ and turns them into findings, plain sentences with an estimated factor.  How to 
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
@@ -53,6 +53,7 @@ from insproc.stats import chi2_isf, chi2_ppf
 __all__ = [
     "CONSISTENCY_FACTOR", "NOISE_DOMINATES", "WINDOW_S", "LAGS", "TYPE_LABELS",
     "autocorrelation", "ljung_box", "rms_band", "windowed_nis", "manoeuvre_mask",
+    "Motion", "yaw_of",
     "tuning_diagnostics",
 ]
 
@@ -187,19 +188,40 @@ def windowed_nis(time: np.ndarray, nu: np.ndarray, window_s: float = WINDOW_S,
             "outside": ((mean < lo) | (mean > hi)).tolist()}
 
 
+class Motion(NamedTuple):
+    """What :func:`manoeuvre_mask` needs of a trajectory: epochs [s], yaw [rad, unwrapped]
+    and the north and east velocity [m/s] (:meth:`of` a Trajectory; gathered piece by piece
+    for a long one: yaw from :func:`yaw_of` of each piece, unwrapped when whole)."""
+
+    time: np.ndarray
+    yaw: np.ndarray
+    v_north: np.ndarray
+    v_east: np.ndarray
+
+    @classmethod
+    def of(cls, trajectory) -> "Motion":
+        t = np.asarray(trajectory.time, dtype=float)
+        v = np.asarray(trajectory.v_eb_n, dtype=float)
+        return cls(t, np.unwrap(yaw_of(trajectory.C_b_n)), v[:, 0], v[:, 1])
+
+
+def yaw_of(C_b_n: np.ndarray) -> np.ndarray:
+    """Yaw [rad] of body-to-NED matrices, in (-pi, pi] (Groves eq. 33)."""
+    C = np.asarray(C_b_n, dtype=float)
+    return np.arctan2(C[:, 1, 0], C[:, 0, 0])
+
+
 def manoeuvre_mask(trajectory, t_query: np.ndarray, after_s: float = AFTER_MANOEUVRE_S) -> np.ndarray:
     """True at the times ``t_query`` that fall in a manoeuvre of the trajectory (yaw rate above
     MANOEUVRE_YAW_RATE or horizontal acceleration above MANOEUVRE_ACCEL) or up to ``after_s``
-    after one."""
+    after one.  ``trajectory``: a Trajectory or its :class:`Motion`."""
     t = np.asarray(trajectory.time, dtype=float)
     tq = np.asarray(t_query, dtype=float)
     if t.size < 3:
         return np.zeros(tq.shape, bool)
-    C = np.asarray(trajectory.C_b_n, dtype=float)
-    yaw = np.unwrap(np.arctan2(C[:, 1, 0], C[:, 0, 0]))
-    rate = np.abs(np.gradient(yaw, t))
-    v = np.asarray(trajectory.v_eb_n, dtype=float)
-    acc = np.hypot(np.gradient(v[:, 0], t), np.gradient(v[:, 1], t))
+    motion = trajectory if isinstance(trajectory, Motion) else Motion.of(trajectory)
+    rate = np.abs(np.gradient(motion.yaw, t))
+    acc = np.hypot(np.gradient(motion.v_north, t), np.gradient(motion.v_east, t))
     active = (rate > MANOEUVRE_YAW_RATE) | (acc > MANOEUVRE_ACCEL)
     if not active.any():
         return np.zeros(tq.shape, bool)
@@ -258,7 +280,7 @@ def tuning_diagnostics(innovations: Mapping[str, Any], *, measurements: Mapping 
         The forward filter's statistics per type (``stats["filter"]["measurements"]`` of a
         run): its ``noise_share`` per component (R_ii / S_ii) says how directly a sigma
         error shows.  Without it the findings name both possible causes.
-    trajectory : Trajectory, optional
+    trajectory : Trajectory or Motion, optional
         The solution, for the manoeuvre comparison.
     autotune : mapping, optional
         The autotune record of the run (insproc.pipeline.autotune), reported first.

@@ -28,6 +28,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from insproc import __version__
+from insproc.errors import DataError
 from insproc.report.metrics import (
     DEFAULT_MIN_OVERLAP, EXPECTED_INSIDE, SIGMA_LEVELS, Comparison, compare, finite_or_none,
     normalise_windows,
@@ -38,7 +39,8 @@ from insproc.report.summary import (
 )
 from insproc.timeseries import Trajectory
 
-__all__ = ["ReportFigure", "Report", "build_report", "FIGURE_DIR"]
+__all__ = ["ReportFigure", "Report", "build_report", "FIGURE_DIR", "TrajectoryDigest",
+           "digest_trajectory", "THIN_SAMPLES"]
 
 #: Folder (inside the output folder) of the figure PNG files.
 FIGURE_DIR = "figures"
@@ -612,6 +614,131 @@ def _materialise(trajectory: Any) -> Trajectory:
     raise TypeError(f"not a trajectory: {type(trajectory).__name__}")
 
 
+#: Samples kept of a long trajectory for the track and navigation figures.
+THIN_SAMPLES = 20000
+#: Epochs compared with the reference at a time.
+_COMPARE_SAMPLES = 2**15
+#: Extra columns of a trajectory the report uses at every epoch (protection levels).
+_FULL_RATE_EXTRAS = ("hpl", "vpl")
+
+
+@dataclass(frozen=True, eq=False)
+class TrajectoryDigest:
+    """What a report needs of a trajectory given in pieces (``chunks()``), gathered in one
+    pass so that the trajectory is never whole in memory.
+
+    Attributes
+    ----------
+    time : (n,) float64
+        Every epoch [s].
+    extra : dict
+        The protection levels ``hpl``, ``vpl`` at every epoch, when the pieces carry them.
+    thin : Trajectory
+        Every k-th epoch (and the last), about :data:`THIN_SAMPLES`: the track and
+        navigation figures.
+    motion : insproc.report.diagnostics.Motion or None
+        Yaw and horizontal velocity at every epoch, for the tuning diagnostics.
+    comparison : Comparison or None
+        The comparison with the reference (:class:`~insproc.report.metrics.ComparisonBuilder`).
+    """
+
+    time: np.ndarray
+    extra: dict
+    thin: Trajectory
+    motion: Any = None
+    comparison: Comparison | None = None
+
+    @property
+    def source(self) -> str | None:
+        return self.thin.source
+
+    # which 1-sigma columns the trajectory carries (insproc.report.summary.trajectory_summary)
+    @property
+    def C_b_n(self) -> np.ndarray:
+        return self.thin.C_b_n
+
+    @property
+    def sigma_r_n(self):
+        return self.thin.sigma_r_n
+
+    @property
+    def sigma_v_n(self):
+        return self.thin.sigma_v_n
+
+    @property
+    def sigma_euler(self):
+        return self.thin.sigma_euler
+
+    def __len__(self) -> int:
+        return int(self.time.size)
+
+
+def digest_trajectory(trajectory: Any, reference: Trajectory | None = None, *,
+                      outages: Iterable[Sequence[float]] = (),
+                      l_ba_b: Sequence[float] | None = None,
+                      min_overlap: float = DEFAULT_MIN_OVERLAP, max_gap_s: float | None = None,
+                      motion: bool = True) -> TrajectoryDigest:
+    """One pass over the pieces of a long trajectory (``chunks()``): its epochs, a thinned
+    copy, the protection levels and motion at every epoch and, with a full ``reference``, the
+    comparison (the sigmas kept as float32 for the figures; every statistic from float64).
+
+    Memory: about 8 bytes x 9 per epoch for the errors, 4 x 9 for the sigmas, 8 x (4 + 2)
+    for time, NEES, motion and protection levels; the pieces one at a time."""
+    from insproc.report.diagnostics import Motion, yaw_of
+    from insproc.report.metrics import ComparisonBuilder
+
+    n = len(trajectory)
+    k = max(1, n // THIN_SAMPLES)
+    builder = None
+    if reference is not None:
+        builder = ComparisonBuilder(reference, n, outages=outages, l_ba_b=l_ba_b,
+                                    min_overlap=min_overlap, max_gap_s=max_gap_s,
+                                    sigma_dtype=np.float32)
+    time = np.empty(n)
+    extra: dict[str, np.ndarray] = {}
+    yaw = v_n = v_e = None
+    if motion:
+        yaw, v_n, v_e = np.empty(n), np.empty(n), np.empty(n)
+    thin: list[Trajectory] = []
+    a = 0
+    for piece in trajectory.chunks():
+        m = len(piece)
+        if m == 0:
+            continue
+        b = a + m
+        if b > n:
+            raise ValueError(f"the trajectory's pieces hold more than its {n} epochs")
+        time[a:b] = piece.time
+        for name in _FULL_RATE_EXTRAS:
+            if name in piece.extra:
+                extra.setdefault(name, np.empty(n))[a:b] = piece.extra[name]
+        if motion:
+            yaw[a:b] = yaw_of(piece.C_b_n)
+            v_n[a:b], v_e[a:b] = piece.v_eb_n[:, 0], piece.v_eb_n[:, 1]
+        j = np.arange(a, b)
+        keep = (j % k == 0) | (j == n - 1)
+        if keep.any():
+            thin.append(piece.take(keep))
+        if builder is not None:         # in slices: the interpolation's temporaries stay small
+            for s0 in range(0, m, _COMPARE_SAMPLES):
+                builder.add(piece if m <= _COMPARE_SAMPLES else
+                            piece.take(slice(s0, s0 + _COMPARE_SAMPLES)))
+        a, last = b, piece
+    if a == 0:
+        raise DataError("the trajectory has no epochs")
+    if a != n:                                  # fewer epochs than announced
+        time = time[:a]
+        extra = {key: v[:a] for key, v in extra.items()}
+        if motion:
+            yaw, v_n, v_e = yaw[:a], v_n[:a], v_e[:a]
+        if (a - 1) % k:
+            thin.append(last.take(slice(-1, None)))
+    thin_traj = Trajectory.concatenate(thin)
+    moved = Motion(time, np.unwrap(yaw), v_n, v_e) if motion else None
+    return TrajectoryDigest(time=time, extra=extra, thin=thin_traj, motion=moved,
+                            comparison=None if builder is None else builder.finish())
+
+
 def _track_size(traj) -> tuple[float, float]:
     """Figure size [in] of the track map: 10 in wide, the height following the track's shape."""
     from insproc.report.figures import track_extent
@@ -689,8 +816,10 @@ def build_report(
     Parameters
     ----------
     trajectory : Trajectory
-        The solution (or an object with ``chunks()`` yielding Trajectory pieces, such as the
-        smoother's rendered trajectory; it is then assembled in memory).
+        The solution (or an object with ``len()`` and ``chunks()`` yielding Trajectory pieces
+        in time order, such as the smoother's rendered trajectory: read in one pass by
+        :func:`digest_trajectory`, never whole in memory; the track and navigation figures
+        then draw a thinned copy, every statistic is that of every epoch).
     reference : Trajectory, optional
         Truth or a better solution; enables the error statistics, the outage table and the
         consistency checks.
@@ -736,14 +865,22 @@ def build_report(
         Reference and trajectory do not overlap enough, bad outage windows or events, or
         tables without their columns.
     """
-    traj = _materialise(trajectory)
     windows = normalise_windows(outages)
     files = dict((info or {}).get("files") or {})
     event_list = normalise_events(events)
     comparison = None
-    if reference is not None:
-        comparison = compare(traj, reference, outages=windows, l_ba_b=l_ba_b,
-                             min_overlap=min_overlap, max_gap_s=max_gap_s)
+    if isinstance(trajectory, Trajectory) or not hasattr(trajectory, "chunks") or \
+            (reference is not None and not isinstance(reference, Trajectory)):
+        # a trajectory in memory, or a positions-only reference (compared at its own epochs)
+        traj = plotted = motion = _materialise(trajectory)
+        if reference is not None:
+            comparison = compare(traj, reference, outages=windows, l_ba_b=l_ba_b,
+                                 min_overlap=min_overlap, max_gap_s=max_gap_s)
+    else:       # in pieces (the smoother's rendered trajectory): one pass, never whole
+        traj = digest_trajectory(trajectory, reference, outages=windows, l_ba_b=l_ba_b,
+                                 min_overlap=min_overlap, max_gap_s=max_gap_s,
+                                 motion=innovations is not None)
+        plotted, motion, comparison = traj.thin, traj.motion, traj.comparison
     inputs: dict[str, Any] = {"trajectory": trajectory_summary(traj)}
     if reference is not None:
         inputs["reference"] = trajectory_summary(reference)
@@ -774,7 +911,7 @@ def build_report(
         from insproc.report.diagnostics import tuning_diagnostics
 
         sections["diagnostics"] = tuning_diagnostics(
-            innovations, measurements=(filter_stats or {}).get("measurements"), trajectory=traj,
+            innovations, measurements=(filter_stats or {}).get("measurements"), trajectory=motion,
             autotune=(info or {}).get("autotune"))
     noise = measurement_noise_lines(filter_stats)
     if noise:
@@ -787,8 +924,8 @@ def build_report(
 
         from insproc.report.figures import render_png
 
-        specs = _figure_specs(traj, reference, comparison, windows, states, innovations, gnss,
-                              event_list)
+        specs = _figure_specs(plotted, reference, comparison, windows, states, innovations,
+                              gnss, event_list)
         specs += _protection_figure_specs(traj, comparison, windows)
         for name, fig_title, caption, size, build in _with_diagnostics_figure(
                 specs, sections.get("diagnostics"), traj):

@@ -70,7 +70,12 @@ __all__ = [
     "horizontal_stats",
     "window_stats",
     "inside_sigma",
+    "inside_counts",
+    "inside_fractions",
     "position_nees",
+    "nees_values",
+    "nees_summary",
+    "ComparisonBuilder",
     "finite_or_none",
     "normalise_windows",
 ]
@@ -348,18 +353,42 @@ def horizontal_stats(horizontal: np.ndarray, unit: str = "m") -> dict:
             f"cep50_{unit}": float(p50), f"cep95_{unit}": float(p95), f"max_{unit}": float(e.max())}
 
 
+def inside_counts(error: np.ndarray, sigma: np.ndarray,
+                  levels: Iterable[int] = SIGMA_LEVELS) -> tuple[int, list[int]]:
+    """Epochs where the sigma is finite and positive, and how many of them have
+    ``|error| <= k sigma`` for each level (the counts behind :func:`inside_sigma`; counts of
+    consecutive pieces of a series add up to those of the whole)."""
+    e = np.asarray(error, dtype=float)
+    s = np.asarray(sigma, dtype=float)
+    ok = np.isfinite(e) & np.isfinite(s) & (s > 0)
+    ae, so = np.abs(e[ok]), s[ok]
+    return int(ok.sum()), [int(np.count_nonzero(ae <= k * so)) for k in levels]
+
+
+def inside_fractions(epochs: int, counts: Sequence[int],
+                     levels: Iterable[int] = SIGMA_LEVELS) -> dict:
+    """The dict of :func:`inside_sigma` from :func:`inside_counts`."""
+    out: dict[str, Any] = {"epochs": int(epochs)}
+    for k, c in zip(levels, counts):
+        out[f"within_{k}_sigma"] = float(c / epochs) if epochs else None
+    return out
+
+
 def inside_sigma(error: np.ndarray, sigma: np.ndarray,
                  levels: Iterable[int] = SIGMA_LEVELS) -> dict:
     """Fraction of epochs with ``|error| <= k sigma`` for each level, over the epochs where the
     sigma is finite and positive."""
-    e = np.asarray(error, dtype=float)
-    s = np.asarray(sigma, dtype=float)
-    ok = np.isfinite(e) & np.isfinite(s) & (s > 0)
-    n = int(ok.sum())
-    out: dict[str, Any] = {"epochs": n}
-    for k in levels:
-        out[f"within_{k}_sigma"] = float(np.mean(np.abs(e[ok]) <= k * s[ok])) if n else None
-    return out
+    levels = tuple(levels)
+    return inside_fractions(*inside_counts(error, sigma, levels), levels)
+
+
+def nees_values(dr_n: np.ndarray, sigma_r_n: np.ndarray) -> np.ndarray:
+    """Position NEES_k = sum_i (dr_i / sigma_i)^2 at the epochs where every sigma is finite and
+    positive and the error finite (see :func:`position_nees`); (k,) in epoch order."""
+    s = np.asarray(sigma_r_n, dtype=float)
+    e = np.asarray(dr_n, dtype=float)
+    ok = np.all(np.isfinite(s) & (s > 0) & np.isfinite(e), axis=1)
+    return np.sum((e[ok] / s[ok]) ** 2, axis=1)
 
 
 def position_nees(dr_n: np.ndarray, sigma_r_n: np.ndarray,
@@ -372,22 +401,23 @@ def position_nees(dr_n: np.ndarray, sigma_r_n: np.ndarray,
     the epochs; the band of the mean holds the mean of N *independent* epochs (successive
     epochs of a filter are correlated, so it is a lower bound on the spread).
     """
+    return nees_summary(nees_values(dr_n, sigma_r_n), confidence)
+
+
+def nees_summary(nees: np.ndarray, confidence: float = NEES_CONFIDENCE) -> dict:
+    """The dict of :func:`position_nees` from the NEES values of :func:`nees_values`."""
     from insproc.stats import chi2_ppf
 
-    s = np.asarray(sigma_r_n, dtype=float)
-    e = np.asarray(dr_n, dtype=float)
-    ok = np.all(np.isfinite(s) & (s > 0) & np.isfinite(e), axis=1)
     dof = 3
     lo_p, hi_p = (1.0 - confidence) / 2.0, (1.0 + confidence) / 2.0
     lo, hi = (float(x) for x in chi2_ppf([lo_p, hi_p], dof))
-    n = int(ok.sum())
+    n = int(nees.size)
     out: dict[str, Any] = {"dof": dof, "epochs": n, "expected_mean": float(dof),
                            "confidence": confidence, "epoch_band": [lo, hi]}
     if n == 0:
         out.update(mean=None, median=None, fraction_inside_epoch_band=None,
                    fraction_above_epoch_band=None, mean_band_independent=None)
         return out
-    nees = np.sum((e[ok] / s[ok]) ** 2, axis=1)
     m_lo, m_hi = (float(x) / n for x in chi2_ppf([lo_p, hi_p], dof * n))
     out.update(mean=float(nees.mean()), median=float(np.median(nees)),
                fraction_inside_epoch_band=float(np.mean((nees >= lo) & (nees <= hi))),
@@ -546,63 +576,196 @@ def compare(
     if not isinstance(reference, Trajectory):
         return compare_positions(trajectory, reference, outages=outages, l_ba_b=l_ba_b,
                                  min_overlap=min_overlap, max_gap_s=max_gap_s)
-    if not 0.0 <= min_overlap <= 1.0:
-        raise ValueError(f"min_overlap must be in [0, 1], not {min_overlap!r}")
-    windows = normalise_windows(outages)
-    if len(reference) < 2:
-        raise DataError("the reference has fewer than two epochs", reference.source)
+    builder = ComparisonBuilder(reference, len(trajectory), outages=outages, l_ba_b=l_ba_b,
+                                min_overlap=min_overlap, max_gap_s=max_gap_s)
     if len(trajectory) == 0:
         raise DataError("the trajectory has no epochs", trajectory.source)
-    ref = reference if l_ba_b is None else reference_at_imu(reference, l_ba_b)
-    idx = overlap_index(trajectory.time, ref.time, max_gap_s)
-    n_traj = len(trajectory)
-    fraction = idx.size / n_traj
-    where = reference.source
-    if idx.size == 0:
-        raise DataError(
-            f"the trajectory ({_span(trajectory.time)}) and the reference "
-            f"({_span(ref.time)}) do not overlap in time", where,
-            hint="both files must use the same time base")
-    if fraction < min_overlap:
-        raise DataError(
-            f"the reference covers {100 * fraction:.1f} % of the trajectory's epochs "
-            f"(trajectory {_span(trajectory.time)}, reference {_span(ref.time)}), "
-            f"less than the required {100 * min_overlap:.0f} %", where,
-            hint="check the time bases, or lower the required overlap (--min-overlap)")
-    traj = trajectory.take(idx) if idx.size != n_traj else trajectory
-    ref_i = interpolate_trajectory(ref, traj.time)
-    dr = ned_position_error(traj.L_b, traj.lambda_b, traj.h_b, ref_i.L_b, ref_i.lambda_b, ref_i.h_b)
-    dv = traj.v_eb_n - ref_i.v_eb_n
-    de = euler_error(traj.C_b_n, ref_i.C_b_n)
-
-    info = {
-        "trajectory_epochs": n_traj,
-        "trajectory_span_s": [float(trajectory.time[0]), float(trajectory.time[-1])],
-        "reference_epochs": len(reference),
-        "reference_span_s": [float(reference.time[0]), float(reference.time[-1])],
-        "reference_rate_hz": float(1.0 / np.median(np.diff(reference.time))),
-        "compared_epochs": int(idx.size),
-        "compared_span_s": [float(traj.time[0]), float(traj.time[-1])],
-        "overlap_fraction": float(fraction),
-        "min_overlap": float(min_overlap),
-        "reference_point": "imu" if l_ba_b is None else "antenna",
-        "lever_arm_b_m": None if l_ba_b is None else [float(x) for x in np.ravel(l_ba_b)],
-        "lever_arm_attitude": None if l_ba_b is None else "reference",
-        "reference_kind": "full",
-        "compared_at": "trajectory epochs",
-        "interpolation": "reference at the trajectory epochs: Hermite position, linear "
-                         "velocity, rotation-vector attitude",
-        "error_sign": "trajectory - reference",
-    }
-    comp = Comparison(time=traj.time, dr_n=dr, dv_n=dv, d_euler=de, sigma_r_n=traj.sigma_r_n,
-                      sigma_v_n=traj.sigma_v_n, sigma_euler=traj.sigma_euler, outages=windows,
-                      info=info)
-    object.__setattr__(comp, "stats", error_stats(comp))
-    return comp
+    builder.add(trajectory)
+    return builder.finish()
 
 
-def error_stats(comp: Comparison) -> dict:
-    """The statistics dictionary of a comparison (see :class:`Comparison`)."""
+class ComparisonBuilder:
+    """:func:`compare` of a trajectory given piece by piece (a long trajectory rendered in
+    chunks, never whole in memory): :meth:`add` each piece in time order, then :meth:`finish`.
+
+    Each piece is compared at its epochs that the reference covers (:func:`overlap_index`,
+    an epoch-wise test), against the reference interpolated there from the slice of the
+    reference around the piece (the same values as from the whole reference; a longitude
+    that wraps at +-180 deg before the slice may differ in the last bit).  The errors are
+    kept in float64; the trajectory's sigmas are kept in ``sigma_dtype`` (float32 halves
+    their memory: they then serve the figures only), while the consistency counts and the
+    NEES values are taken from each piece's float64 sigmas, so that the statistics are those
+    of the whole trajectory to the bit.
+
+    Parameters
+    ----------
+    reference : Trajectory
+        See :func:`compare`.
+    rows : int
+        The trajectory's length (an upper bound on the compared epochs; the arrays are
+        allocated once).
+    outages, l_ba_b, min_overlap, max_gap_s :
+        See :func:`compare`.
+    sigma_dtype : numpy dtype
+        Type of the kept sigma arrays.
+    """
+
+    def __init__(self, reference: Trajectory, rows: int, *, outages: Iterable[Sequence[float]] = (),
+                 l_ba_b: Sequence[float] | None = None, min_overlap: float = DEFAULT_MIN_OVERLAP,
+                 max_gap_s: float | None = None, sigma_dtype=np.float64) -> None:
+        if not 0.0 <= min_overlap <= 1.0:
+            raise ValueError(f"min_overlap must be in [0, 1], not {min_overlap!r}")
+        self.windows = normalise_windows(outages)
+        if len(reference) < 2:
+            raise DataError("the reference has fewer than two epochs", reference.source)
+        self.reference, self.l_ba_b, self.min_overlap = reference, l_ba_b, float(min_overlap)
+        self.ref = reference if l_ba_b is None else reference_at_imu(reference, l_ba_b)
+        rt = self.ref.time
+        self.max_gap_s = GAP_FACTOR * float(np.median(np.diff(rt))) if max_gap_s is None \
+            else max_gap_s
+        self.rows, self.sigma_dtype = int(rows), sigma_dtype
+        self.n_traj = 0             # trajectory epochs seen
+        self.n = 0                  # compared epochs kept
+        self.span = None            # first and last trajectory epoch [s]
+        self.arrays: dict[str, np.ndarray | None] | None = None
+        self.counts: dict[str, list] = {}
+        self.nees: list[np.ndarray] = []
+        self._whole: Trajectory | None = None
+
+    def _allocate(self, piece: Trajectory) -> None:
+        m = self.rows
+        self.arrays = {"time": np.empty(m), "dr_n": np.empty((m, 3)), "dv_n": np.empty((m, 3)),
+                       "d_euler": np.empty((m, 3))}
+        for name in ("sigma_r_n", "sigma_v_n", "sigma_euler"):
+            self.arrays[name] = None if getattr(piece, name) is None else \
+                np.empty((m, 3), dtype=self.sigma_dtype)
+        for group in ("position", "velocity", "attitude"):
+            self.counts[group] = [[0, [0] * len(SIGMA_LEVELS)] for _ in range(3)]
+
+    def add(self, piece: Trajectory) -> None:
+        """Compare the next piece (its epochs after those of the pieces before)."""
+        n_piece = len(piece)
+        if n_piece == 0:
+            return
+        if self.span is None:
+            self.span = [float(piece.time[0]), float(piece.time[-1])]
+        self.span[1] = float(piece.time[-1])
+        self.n_traj += n_piece
+        rt = self.ref.time
+        idx = overlap_index(piece.time, rt, self.max_gap_s)
+        if idx.size == 0:
+            return
+        if self.arrays is None:
+            self._allocate(piece)
+            if idx.size == n_piece == self.rows:    # the whole trajectory in one piece:
+                self._whole = piece                 # its own time and sigma arrays
+                for name in ("time", "sigma_r_n", "sigma_v_n", "sigma_euler"):
+                    self.arrays[name] = getattr(piece, name)
+        part = piece.take(idx) if idx.size != n_piece else piece
+        t = part.time
+        lo = int(np.clip(np.searchsorted(rt, t[0], side="right") - 1, 0, rt.size - 2))
+        hi = int(np.clip(np.searchsorted(rt, t[-1], side="right") - 1, 0, rt.size - 2))
+        ref = self.ref if lo == 0 and hi + 2 >= rt.size else self.ref.take(slice(lo, min(hi + 3, rt.size)))
+        ref_i = interpolate_trajectory(ref, t)
+        dr = ned_position_error(part.L_b, part.lambda_b, part.h_b, ref_i.L_b, ref_i.lambda_b,
+                                ref_i.h_b)
+        dv = part.v_eb_n - ref_i.v_eb_n
+        de = euler_error(part.C_b_n, ref_i.C_b_n)
+        a, b = self.n, self.n + t.size
+        if b > self.rows:
+            raise ValueError(f"more than the {self.rows} rows announced")
+        out = self.arrays
+        whole = self._whole is piece
+        if not whole:
+            out["time"][a:b] = t
+        out["dr_n"][a:b], out["dv_n"][a:b], out["d_euler"][a:b] = dr, dv, de
+        for group, err, name in (("position", dr, "sigma_r_n"), ("velocity", dv, "sigma_v_n"),
+                                 ("attitude", de, "sigma_euler")):
+            sig = getattr(part, name)
+            if out[name] is None or sig is None:
+                continue
+            if not whole:
+                out[name][a:b] = sig
+            for i in range(3):
+                n, c = inside_counts(err[:, i], sig[:, i])
+                acc = self.counts[group][i]
+                acc[0] += n
+                acc[1] = [x + y for x, y in zip(acc[1], c)]
+            if group == "position":
+                self.nees.append(nees_values(dr, sig))
+        self.n = b
+
+    def finish(self) -> Comparison:
+        """The :class:`Comparison` of the pieces added (DataError as :func:`compare`)."""
+        ref, where = self.ref, self.reference.source
+        if self.n_traj == 0:
+            raise DataError("the trajectory has no epochs", None)
+        span = f"{self.span[0]:.3f} .. {self.span[1]:.3f} s"
+        fraction = self.n / self.n_traj
+        if self.n == 0:
+            raise DataError(
+                f"the trajectory ({span}) and the reference "
+                f"({_span(ref.time)}) do not overlap in time", where,
+                hint="both files must use the same time base")
+        if fraction < self.min_overlap:
+            raise DataError(
+                f"the reference covers {100 * fraction:.1f} % of the trajectory's epochs "
+                f"(trajectory {span}, reference {_span(ref.time)}), "
+                f"less than the required {100 * self.min_overlap:.0f} %", where,
+                hint="check the time bases, or lower the required overlap (--min-overlap)")
+        if self._whole is not None:
+            arrays = dict(self.arrays)
+        else:
+            keep = self.n
+            arrays = {k: None if v is None else (v[:keep] if keep > 0.9 * self.rows
+                                                 else v[:keep].copy())
+                      for k, v in self.arrays.items()}
+        self.arrays = None
+        t = arrays["time"]
+        l_ba_b = self.l_ba_b
+        info = {
+            "trajectory_epochs": self.n_traj,
+            "trajectory_span_s": list(self.span),
+            "reference_epochs": len(self.reference),
+            "reference_span_s": [float(self.reference.time[0]), float(self.reference.time[-1])],
+            "reference_rate_hz": float(1.0 / np.median(np.diff(self.reference.time))),
+            "compared_epochs": int(self.n),
+            "compared_span_s": [float(t[0]), float(t[-1])],
+            "overlap_fraction": float(fraction),
+            "min_overlap": float(self.min_overlap),
+            "reference_point": "imu" if l_ba_b is None else "antenna",
+            "lever_arm_b_m": None if l_ba_b is None else [float(x) for x in np.ravel(l_ba_b)],
+            "lever_arm_attitude": None if l_ba_b is None else "reference",
+            "reference_kind": "full",
+            "compared_at": "trajectory epochs",
+            "interpolation": "reference at the trajectory epochs: Hermite position, linear "
+                             "velocity, rotation-vector attitude",
+            "error_sign": "trajectory - reference",
+        }
+        comp = Comparison(time=t, dr_n=arrays["dr_n"], dv_n=arrays["dv_n"],
+                          d_euler=arrays["d_euler"], sigma_r_n=arrays["sigma_r_n"],
+                          sigma_v_n=arrays["sigma_v_n"], sigma_euler=arrays["sigma_euler"],
+                          outages=self.windows, info=info)
+        consistency = {}
+        for group, axes, name in (("position", _AXES_NED, "sigma_r_n"),
+                                  ("velocity", _AXES_NED, "sigma_v_n"),
+                                  ("attitude", _AXES_EULER, "sigma_euler")):
+            consistency[group] = None if arrays[name] is None else {
+                axis: inside_fractions(*self.counts[group][i]) for i, axis in enumerate(axes)}
+        consistency["position_nees"] = None if arrays["sigma_r_n"] is None else nees_summary(
+            np.concatenate(self.nees) if self.nees else np.empty(0))
+        self.nees = []
+        object.__setattr__(comp, "stats", error_stats(comp, consistency))
+        return comp
+
+
+def error_stats(comp: Comparison, consistency: dict | None = None) -> dict:
+    """The statistics dictionary of a comparison (see :class:`Comparison`).
+
+    ``consistency``: the per-axis inside-sigma fractions and the position NEES (keys
+    ``position``, ``velocity``, ``attitude``, ``position_nees``) when already computed (by
+    :class:`ComparisonBuilder`, from the full-precision sigmas); else from the comparison's
+    sigma arrays."""
     dr, dv, de = comp.dr_n, comp.dv_n, comp.d_euler
     position = {name: axis_stats(dr[:, i], "m") for i, name in enumerate(_AXES_NED)}
     position["horizontal"] = horizontal_stats(comp.horizontal_m)
@@ -626,16 +789,22 @@ def error_stats(comp: Comparison) -> dict:
                    "horizontal": horizontal_stats(comp.horizontal_m[keep]),
                    "vertical": axis_stats(-dr[keep, 2], "m")}
 
-    consistency: dict[str, Any] = {
+    given = consistency
+    consistency = {
         "levels": list(SIGMA_LEVELS),
         "expected": {f"within_{k}_sigma": EXPECTED_INSIDE[k] for k in SIGMA_LEVELS},
     }
-    for group, err, sig, axes in (("position", dr, comp.sigma_r_n, _AXES_NED),
-                                  ("velocity", dv, comp.sigma_v_n, _AXES_NED),
-                                  ("attitude", de, comp.sigma_euler, _AXES_EULER)):
-        consistency[group] = None if sig is None or err is None else {
-            name: inside_sigma(err[:, i], sig[:, i]) for i, name in enumerate(axes)}
-    consistency["position_nees"] = None if comp.sigma_r_n is None else position_nees(dr, comp.sigma_r_n)
+    if given is not None:
+        consistency.update({k: given[k] for k in ("position", "velocity", "attitude",
+                                                   "position_nees")})
+    else:
+        for group, err, sig, axes in (("position", dr, comp.sigma_r_n, _AXES_NED),
+                                      ("velocity", dv, comp.sigma_v_n, _AXES_NED),
+                                      ("attitude", de, comp.sigma_euler, _AXES_EULER)):
+            consistency[group] = None if sig is None or err is None else {
+                name: inside_sigma(err[:, i], sig[:, i]) for i, name in enumerate(axes)}
+        consistency["position_nees"] = None if comp.sigma_r_n is None else \
+            position_nees(dr, comp.sigma_r_n)
     out = {"position": position, "velocity": velocity, "attitude": attitude,
            "outages": outages, "outside_outages": outside, "consistency": consistency}
     omitted = comp.info.get("omitted")
