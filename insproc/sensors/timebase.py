@@ -24,6 +24,13 @@ absurd stamp
     that continues around them, or at an end of the log beyond such a step (a stamp of
     1e300): bad records, excluded.
 
+A command applies them in two steps: :func:`repair_raw_time` on each log its strict reader
+refuses (wraps unwrapped, resets continued, absurd stamps out), then :func:`settle` once every
+log is read (resets decided across the logs by :func:`reconcile`; absurd stamps of every log
+out; records of an aiding log that a jump of its clock puts outside the IMU log's span out,
+:func:`drop_beyond_imu`).  The segments after gaps and unrelated breaks are
+:mod:`insproc.pipeline.run`'s.
+
 Steps back smaller than ``min_back_intervals``, and those after which the log returns to
 its earlier time within :data:`CONFIRM_RECORDS` records (records out of order), are left to the
 input checks (:mod:`insproc.integrity.inputs`), which exclude what is not after the latest time.
