@@ -19,6 +19,8 @@ smoother    4 h at 200 Hz, 10 Hz filter epochs, 21 states: forward pass into the
 batch       the whole `insproc batch` process on 50 simulated 26-s car logs (100 Hz, 1 Hz GNSS,
             RTS, truth as the reference, --no-plots), on 1 and 2 local worker processes:
             logs/min and the scaling efficiency (rate with 2 / (2 x rate with 1))
+bombs       `insproc run`, `check` and `inspect` on each hostile input (tests/bombs.py): exit
+            status and peak RSS of each process (the bound: 200 MB)
 """
 
 from __future__ import annotations
@@ -334,9 +336,30 @@ def case_batch(repeat: int) -> dict:
     return out
 
 
+def case_bombs(repeat: int) -> dict:
+    """Peak RSS [MB] and exit status of run, check and inspect on each hostile input of the
+    issue (tests/bombs.py: gzip of blank lines, sparse 2 GiB, FIFO, /dev/zero, MCAP chunks
+    declaring or inflating to 2 GiB), each in its own process (wait4)."""
+    sys.path.insert(0, str(HERE.parent))
+    from tests import bombs
+
+    folder = DATA / "bombs"
+    built = bombs.build(folder / "in")
+    out: dict = {}
+    for name, path in sorted(built.items()):
+        for cmd in bombs.COMMANDS:
+            t0 = time.perf_counter()
+            rc, _err, peak = bombs.run_measured(bombs.command(cmd, path, folder / "out"), folder)
+            out[f"{name}_{cmd}"] = {"exit": rc, "peak_rss_mb": round(peak, 1),
+                                    "seconds": round(time.perf_counter() - t0, 2)}
+    out["max_peak_rss_mb"] = max(v["peak_rss_mb"] for v in out.values())
+    return out
+
+
 CASES = {"strapdown": case_strapdown, "csv_read": case_csv_read, "run_cli": case_run_cli,
          "simulate": case_simulate, "forward": case_forward, "run_filter_cli": case_run_filter_cli,
-         "smoother": case_smoother, "batch": case_batch}
+         "smoother": case_smoother, "batch": case_batch,
+         "bombs": case_bombs}
 
 
 def run_case_in_child(name: str, repeat: int) -> dict:

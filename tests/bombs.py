@@ -9,10 +9,15 @@ from __future__ import annotations
 
 import os
 import struct
+import subprocess
+import sys
+import time
 import zlib
 from pathlib import Path
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
+#: the commands each bomb goes through
+COMMANDS = ("run", "check", "inspect")
 GIB2 = 2 * 1024**3
 
 
@@ -150,3 +155,38 @@ def flip_in_chunk(path: Path, out: Path, which: int = 2) -> tuple[int, int]:
     data[pos + 9 + n // 2] ^= 0x20
     out.write_bytes(bytes(data))
     return pos, messages
+
+
+def run_measured(args: list[str], cwd: Path, timeout_s: float = 60.0
+                 ) -> tuple[int | None, str, float]:
+    """(exit status, stderr, peak RSS [MB]) of ``python -m insproc.cli.main ARGS`` (wait4 of
+    that process); the status is None when it was killed after ``timeout_s``."""
+    err_path = cwd / f"stderr-{time.monotonic_ns()}.txt"
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+    with open(err_path, "wb") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "insproc.cli.main", *args], cwd=cwd,
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=err, env=env)
+    deadline = time.monotonic() + timeout_s
+    while True:
+        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+        if pid:
+            break
+        if time.monotonic() > deadline:
+            proc.kill()
+            _, _, usage = os.wait4(proc.pid, 0)
+            proc.returncode = -9
+            return None, err_path.read_text(), usage.ru_maxrss / 1024.0
+        time.sleep(0.02)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return proc.returncode, err_path.read_text(), usage.ru_maxrss / 1024.0
+
+
+def command(name: str, path: Path, out: Path) -> list[str]:
+    """The arguments of ``insproc NAME`` (run, check, inspect) reading ``path``."""
+    if name == "run":
+        return ["run", "--imu", str(path), "-o", str(out), "--overwrite", "--no-plots",
+                "--imu-grade", "consumer", "--init-pos", "45,5.7,100", "--init-att", "0,0,0"]
+    if name == "check":
+        return ["check", "--imu", str(path), "--imu-grade", "consumer"]
+    return ["inspect", str(path)]

@@ -5,10 +5,6 @@ wait4 for that process); a flipped byte in an MCAP chunk dropped and said with i
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -16,39 +12,14 @@ import pytest
 from tests import bombs
 
 PEAK_RSS_MB = 200.0
-COMMANDS = ("run", "check", "inspect")
+COMMANDS = bombs.COMMANDS
 
 
-def run_measured(args: list[str], cwd: Path, timeout_s: float = 60.0) -> tuple[int, str, float]:
-    """(exit status, stderr, peak RSS [MB]) of ``python -m insproc.cli.main ARGS``."""
-    err_path = cwd / f"stderr-{time.monotonic_ns()}.txt"
-    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
-    with open(err_path, "wb") as err:
-        proc = subprocess.Popen([sys.executable, "-m", "insproc.cli.main", *args], cwd=cwd,
-                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                stderr=err, env=env)
-    deadline = time.monotonic() + timeout_s
-    while True:
-        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
-        if pid:
-            break
-        if time.monotonic() > deadline:
-            proc.kill()
-            os.wait4(proc.pid, 0)
-            proc.returncode = -9
-            pytest.fail(f"insproc {' '.join(args)} still running after {timeout_s} s")
-        time.sleep(0.02)
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    return proc.returncode, err_path.read_text(), usage.ru_maxrss / 1024.0
-
-
-def command(name: str, path: Path, out: Path) -> list[str]:
-    if name == "run":
-        return ["run", "--imu", str(path), "-o", str(out), "--overwrite", "--no-plots",
-                "--imu-grade", "consumer", "--init-pos", "45,5.7,100", "--init-att", "0,0,0"]
-    if name == "check":
-        return ["check", "--imu", str(path), "--imu-grade", "consumer"]
-    return ["inspect", str(path)]
+def run(args: list[str], cwd: Path) -> tuple[int, str, float]:
+    rc, err, peak_mb = bombs.run_measured(args, cwd)
+    if rc is None:
+        pytest.fail(f"insproc {' '.join(args)} was still running after 60 s")
+    return rc, err, peak_mb
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +42,7 @@ WORDS = {"gzip_blank_lines": "blank lines", "sparse_2gb": "sparse",
 @pytest.mark.parametrize("bomb", sorted(WORDS))
 def test_bomb_is_refused_in_one_line_with_bounded_memory(built, folder, bomb, cmd):
     path = built[bomb]
-    rc, err, peak_mb = run_measured(command(cmd, path, folder / f"out-{bomb}"), folder)
+    rc, err, peak_mb = run(bombs.command(cmd, path, folder / f"out-{bomb}"), folder)
     lines = err.strip().splitlines()
     assert rc == 2, err
     assert len(lines) == 1 and lines[0].startswith("insproc: error: "), err
@@ -92,7 +63,7 @@ def flipped(folder):
 def test_flipped_byte_in_a_chunk_is_dropped_and_said(flipped, folder, cmd):
     path, offset, lost = flipped
     out = folder / f"out-flipped-{cmd}"
-    rc, err, _ = run_measured(command(cmd, path, out), folder)
+    rc, err, _ = run(bombs.command(cmd, path, out), folder)
     said = [line for line in err.splitlines() if f"corrupt_chunk_at_byte_{offset}" in line]
     assert said and all(str(path.name) in line for line in said), err
     assert "Traceback" not in err
