@@ -111,9 +111,11 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     except ConfigError as exc:
         raise readdress_key(exc, config, origin) from None
 
-    out = OutputDir(output_dir, overwrite=overwrite)
+    out = OutputDir(output_dir, overwrite=overwrite, manifest="run.json")
     out.check_free("trajectory.csv", "run.json", "states.csv", "innovations.csv",
                    "forward.csv", "store", "integrity.json", *REPORT_OUTPUTS)
+    out.refuse_inputs(config, cfg.imu.file, cfg.gnss.file, cfg.mag.file, cfg["odometry.file"],
+                      truth_path)
 
     from insproc.io.csv import load_engine
     from insproc.nav import warmup
@@ -177,6 +179,7 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
                     raise readdress_key(exc, config, origin) from None
             findings = _located(result, {"imu": imu, "gnss": gnss, "mag": mag,
                                          "odometry": odometry}, rows)
+            imu = None      # the rendered trajectories keep what they need of it
             if keep_store:
                 if result.integrity is not None:
                     store.meta["status"] = result.integrity["status_inputs"]
@@ -215,6 +218,7 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
         # polars formats and writes without holding the interpreter lock.
         with ThreadPoolExecutor(max_workers=1) as pool:
             t2 = time.perf_counter()
+            _release_freed_memory()     # the report's child starts from these pages
             child = _ForkedCall(_report, result, gnss, truth, cfg, plots) if plots else None
             writing = pool.submit(_write_tables, tables, staged, write_trajectory, write_table)
             report = child.result() if child is not None else None
@@ -575,7 +579,24 @@ def _report(result, gnss, truth, cfg, figures: bool):
     columns = ((result.integrity or {}).get("protection") or {}).get("trajectory")
     if columns is not None:         # hpl, vpl for the report's protection-level section
         traj = _with_status(traj, None, columns)
-    return build_report(traj, reference=truth, outages=outages, states=result.epochs,
-                        innovations=result.innovations, gnss=gnss, info=result.info,
-                        events=events, l_ba_b=None, figures=figures, title="insproc run",
-                        filter_stats=result.stats.get("filter"))
+    from dataclasses import replace
+
+    report = build_report(traj, reference=truth, outages=outages, states=result.epochs,
+                          innovations=result.innovations, gnss=gnss, info=result.info,
+                          events=events, l_ba_b=None, figures=figures, title="insproc run",
+                          filter_stats=result.stats.get("filter"))
+    return replace(report, comparison=None)     # its error arrays: not written, not sent
+
+
+def _release_freed_memory() -> None:
+    """Give the heap's free pages back to the system (glibc ``malloc_trim``; nothing
+    elsewhere), so that a forked child does not start with them counted in its memory."""
+    import ctypes
+    import ctypes.util
+    import gc
+
+    gc.collect()
+    try:
+        ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
