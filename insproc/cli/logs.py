@@ -124,14 +124,18 @@ class CommandLogs:
     rows: dict = field(default_factory=dict)
 
 
-def read_logs(cfg, *, imu: bool = True, gnss: bool = True, mag: bool = True) -> CommandLogs:
-    """Read the configured inputs (those asked for) as ``insproc run`` reads them.
+def read_logs(cfg, *, imu: bool = True, gnss: bool = True, mag: bool = True,
+              strapdown: bool = True) -> CommandLogs:
+    """Read the configured inputs (those asked for) as ``insproc run`` reads them, and check
+    them physically as the run does (:func:`insproc.integrity.physical.check_physical`: the
+    refusals raise, the findings join ``events``; ``strapdown`` False: a command that does
+    not integrate the IMU, whose rate is then no finding).
 
     Raises
     ------
     DataError
         An input that cannot be read, or a CSV log that cannot be repaired (the strict
-        reader's error).
+        reader's error), or one the run refuses (units, no IMU samples, GNSS sigmas).
     """
     from insproc.cli.commands.run import _read_or_repair
     from insproc.io.csv import read_gnss, read_imu, read_mag
@@ -152,6 +156,15 @@ def read_logs(cfg, *, imu: bool = True, gnss: bool = True, mag: bool = True) -> 
                         max_bridge=tb["max_bridge"])
     out.imu, out.gnss, out.mag = logs["imu"], logs["gnss"], logs["mag"]
     out.events += more
+    if imu or out.gnss is not None:
+        from dataclasses import replace
+
+        from insproc.integrity.physical import check_physical
+        from insproc.pipeline.config import InputConfig
+
+        found = check_physical(out.cfg if imu else replace(out.cfg, imu=InputConfig()),
+                               out.imu if imu else None, out.gnss, rows=out.rows)
+        out.events += found if strapdown else [e for e in found if e.type != "sample_rate"]
     return out
 
 

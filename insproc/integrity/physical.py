@@ -368,17 +368,18 @@ def check_gnss_sigmas(gnss, *, lines=None) -> None:
                                     "leave a sigma empty for gnss.sigma / gnss.velocity_sigma")
 
 
-def check_overlap(imu: ImuData, gnss, *, tolerance: float = 1.0) -> None:
-    """DataError when no GNSS epoch lies within ``tolerance`` [s] of the IMU's span (both
-    spans named)."""
+def check_overlap(imu: ImuData, gnss, *, tolerance: float = 1.0, offset: float = 0.0) -> None:
+    """DataError when no GNSS epoch lies within ``tolerance`` [s] of the IMU's span, the IMU
+    times plus ``offset`` [s] (imu.time_offset; both spans named)."""
     if gnss is None or not len(gnss):
         return
-    t0, t1 = float(imu.time[0]), float(imu.time[-1])
+    t0, t1 = float(imu.time[0]) + offset, float(imu.time[-1]) + offset
     tg = np.asarray(gnss.time, dtype=float)
     if np.any((tg >= t0 - tolerance) & (tg <= t1 + tolerance)):
         return
+    shifted = f", with imu.time_offset {offset:g} s" if offset else ""
     raise DataError(f"the GNSS log ({tg[0]:.3f} .. {tg[-1]:.3f} s) does not overlap the IMU log "
-                    f"({t0:.3f} .. {t1:.3f} s)", source=getattr(gnss, "source", None),
+                    f"({t0:.3f} .. {t1:.3f} s{shifted})", source=getattr(gnss, "source", None),
                     hint="put both on one clock (imu.format / gnss.format time: {offset: ...}, "
                          "imu.time_offset) or choose the GNSS log of this drive")
 
@@ -444,7 +445,8 @@ def check_physical(config, imu: ImuData | None, gnss=None, *, rows: dict | None 
         check_gnss_sigmas(gnss, lines=_lines_of(rows, "gnss"))
         search = config["imu.time_offset_search"] if config is not None and \
             config["imu.estimate_time_offset"] else 0.0
-        check_overlap(imu, gnss, tolerance=1.0 + (search or 0.0))
+        offset = float((config["imu.time_offset"] or 0.0) if config is not None else 0.0)
+        check_overlap(imu, gnss, tolerance=1.0 + (search or 0.0), offset=offset)
     return check_sample_rate(imu, platform)
 
 

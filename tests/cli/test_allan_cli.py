@@ -40,7 +40,8 @@ def test_allan_writes_a_spec_run_accepts(cli_runner, tmp_path):
 
 def test_allan_refuses_a_short_log(cli_runner, tmp_path):
     t = np.arange(1000) * 0.01
-    write_imu(ImuData(time=t, gyro=np.zeros((1000, 3)), accel=np.zeros((1000, 3)), kind="rate"),
+    accel = np.tile([0.0, 0.0, -9.81], (1000, 1))         # at rest (all zero: refused so)
+    write_imu(ImuData(time=t, gyro=np.zeros((1000, 3)), accel=accel, kind="rate"),
               tmp_path / "imu.csv")
     r = cli_runner.invoke(cli, ["allan", "--imu", str(tmp_path / "imu.csv"), "-o", str(tmp_path / "s.yaml")])
     assert r.exit_code == 2 and "at least a minute" in r.output

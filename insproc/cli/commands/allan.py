@@ -56,7 +56,7 @@ def allan_command(ctx: click.Context, config: str | None, output: str, plot: str
     target = Path(output)
     out = OutputDir(target.parent if str(target.parent) else ".", overwrite=overwrite)
     out.check_free(target.name, *([Path(plot).name] if plot else []))
-    logs = read_logs(cfg, gnss=False, mag=False)
+    logs = read_logs(cfg, gnss=False, mag=False, strapdown=False)
     checked = checked_logs(logs)
     imu = checked.imu.between(cfg.start, cfg.end)
     if imu.duration < 60.0:

@@ -82,16 +82,14 @@ def check_logs(cfg):
     """
     from insproc.cli.logs import checked_logs, read_logs
     from insproc.errors import ConfigError
-    from insproc.integrity.physical import check_physical
     from insproc.pipeline.run import input_checks
 
     if cfg.imu.file is None and cfg.gnss.file is None and cfg.mag.file is None:
         raise ConfigError("no input log given", source="imu.file",
                           hint="set imu.file, gnss.file or mag.file in the config, or pass "
                                "--imu/--gnss/--mag PATH")
-    logs = read_logs(cfg)
+    logs = read_logs(cfg)                   # the physical checks included
     logs.events += _reader_notes(logs)
-    logs.events += check_physical(logs.cfg, logs.imu, logs.gnss, rows=logs.rows)
     checked = checked_logs(logs)
     report = checked.checks
     if report is None:              # integrity.input_checks: false: the checks report alone
