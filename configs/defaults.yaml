@@ -274,6 +274,9 @@ mcap:
   gnss_covariance: message
   # MCAP input: sensor time from the messages' header.stamp (header) or from the MCAP log time (log) [s, Unix time]
   time: header
+input:
+  # ceiling on the bytes one input may give once read or decompressed [bytes]; null: the environment variable INSPROC_INPUT_MAX_BYTES, else 8 GiB. A text log also gives at most 200 x the bytes it takes on disk (at least 16 MiB), an MCAP or ROS 1 chunk at most 256 MiB: a compression bomb or a sparse file is refused in one line
+  max_bytes: null
 truth:
   # column map of the reference (report --truth, run --truth) when its header is not recognised: the gnss.format layout (columns time, lat, lon, height; units, delimiter, ...); the reference is then positions only
   format: null

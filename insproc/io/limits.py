@@ -178,8 +178,16 @@ def _refuse_total(source: str, limit: int, stored: int | None, ceiling: int,
                f"file of {stored} bytes on disk")
         return DataError(f"{what} exceed the limit of {limit} bytes ({why})", source,
                          hint="is it a compression bomb or a sparse file? " + _HINT)
-    return DataError(f"{what} exceed the limit of {limit} bytes (input.max_bytes)", source,
+    return DataError(f"{what} exceed the limit of {limit} bytes ({_ceiling_name()})", source,
                      hint=_HINT)
+
+
+def _ceiling_name() -> str:
+    if _configured is not None:
+        return "input.max_bytes"
+    if os.environ.get(ENV_MAX_BYTES):
+        return ENV_MAX_BYTES
+    return "the ceiling input.max_bytes"
 
 
 def _gzip_chunks(first: bytes, stream: BinaryIO, source: str) -> Iterator[bytes]:

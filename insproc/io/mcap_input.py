@@ -1089,6 +1089,9 @@ def mcap_readers(cfg, read_imu, read_gnss, read_mag):
     """The run's readers, made to read the inputs of a config that names a message log
     (MCAP file or ROS bag).
 
+    The config's ``input.max_bytes`` becomes the ceiling of every reader
+    (:func:`insproc.io.limits.set_max_bytes`).
+
     Returns ``(cfg, read_imu, read_gnss, read_mag, odometry)``: the readers unchanged and no
     odometry when no input is a message log.
     Otherwise the logs are read now (once per file), the config names the log as the file
@@ -1104,8 +1107,11 @@ def mcap_readers(cfg, read_imu, read_gnss, read_mag):
     from dataclasses import replace
     from types import MappingProxyType
 
+    from insproc.io.limits import set_max_bytes
     from insproc.pipeline.config import InputConfig
 
+    limit = cfg.values.get("input.max_bytes")       # every reader of this process from now
+    set_max_bytes(None if limit is None else int(limit))
     files = {"imu": cfg.imu.file, "gnss": cfg.gnss.file, "mag": cfg.mag.file}
     if not any(f is not None and is_mcap(f) for f in files.values()):
         return cfg, read_imu, read_gnss, read_mag, None

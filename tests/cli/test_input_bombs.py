@@ -92,3 +92,16 @@ def _find_drops(node):
     elif isinstance(node, list):
         for v in node:
             yield from _find_drops(v)
+
+
+def test_config_ceiling_refuses_a_larger_log(flipped, folder):
+    """input.max_bytes of the config: a log above it refused in one line naming the key."""
+    config = folder / "small.yaml"
+    config.write_text("input:\n  max_bytes: 1000\n")
+    csv = folder / "imu.csv"
+    csv.write_text("time,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z\n"
+                   + "".join(f"{k / 100:.2f},0,0,0,0,0,-9.8\n" for k in range(100)))
+    assert csv.stat().st_size > 1000
+    rc, err, _ = run(["check", str(config), "--imu", str(csv)], folder)
+    assert rc == 2 and len(err.strip().splitlines()) == 1, err
+    assert "limit of 1000 bytes (input.max_bytes)" in err and csv.name in err
