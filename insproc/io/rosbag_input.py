@@ -168,6 +168,7 @@ def _open(kind: str, target: Path, src: str):
         elif target.is_dir():
             from rosbags.rosbag2 import Reader
 
+            _check_compressed_files(target, src)
             reader = Reader(target)
         else:
             from rosbags.rosbag2.storage_sqlite3 import Sqlite3Reader
@@ -184,6 +185,44 @@ def _open(kind: str, target: Path, src: str):
                 if kind == "ros1" and "index" in str(exc).lower() else None)
         raise DataError(f"cannot read as {what}: {_reason(exc)}", src, hint=hint) from None
     return reader
+
+
+def _check_compressed_files(folder: Path, src: str) -> None:
+    """A ROS 2 bag compressed per file (zstd) is inflated to a temporary file when opened:
+    each storage file is first decompressed as a stream, without keeping it, and refused when
+    it gives more than :func:`insproc.io.limits.allowance` of its size on disk."""
+    import yaml
+
+    try:
+        meta = yaml.safe_load((folder / "metadata.yaml").read_text(encoding="utf-8"))
+        info = meta["rosbag2_bagfile_information"]
+        mode = str(info.get("compression_mode") or "").lower()
+        files = [str(f) for f in info.get("relative_file_paths") or []]
+    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+        return                                   # the reader says what is wrong
+    if mode != "file":
+        return
+    import zstandard
+
+    from insproc.io.limits import allowance, on_disk_bytes
+
+    for name in files:
+        path = folder / name
+        if not path.exists():
+            continue
+        stored = on_disk_bytes(check_file(path, "ROS 2 storage file"))
+        limit, total = allowance(stored), 0
+        try:
+            with open(path, "rb") as fh, \
+                    zstandard.ZstdDecompressor().stream_reader(fh, read_across_frames=True) as z:
+                while piece := z.read(1 << 22):
+                    total += len(piece)
+                    if total > limit:
+                        raise DataError(f"{name} inflates to more than {limit} bytes (200 x "
+                                        f"its {stored} bytes on disk, or input.max_bytes)",
+                                        src, hint="is it a compression bomb?")
+        except zstandard.ZstdError as exc:
+            raise DataError(f"{name} cannot be decompressed ({exc})", src) from None
 
 
 def _bounded_ros1_reader(target: Path):

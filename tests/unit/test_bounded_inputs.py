@@ -187,3 +187,44 @@ def test_crc_checked_in_an_uncompressed_chunk(folder):
     wrong = bombs.mcap_with_chunk(folder / "crc_bad.mcap", "", record, len(record), crc ^ 1)
     with pytest.raises(DataError, match="CRC-32"):
         read_mcap(wrong, McapOptions(required=("imu",)))
+
+
+def test_ros2_bag_compressed_per_file_bounded(folder, mcaps):
+    """A file-compressed ROS 2 bag reads as its MCAP; its storage file swapped for a zstd
+    bomb is refused before rosbags inflates it to disk."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+
+    from insproc.io.rosbag_input import read_rosbag
+    from tests.rosbag_helpers import mcap_messages, stores
+
+    ok, *_ = mcaps
+    _, ros2 = stores()
+    bag = folder / "bag_zstd"
+    w = Writer(bag, version=9, storage_plugin=StoragePlugin.SQLITE3)
+    w.set_compression(CompressionMode.FILE, CompressionFormat.ZSTD)
+    with w:
+        conns = {}
+        for topic, mtype, t, data in mcap_messages(ok):
+            if topic not in conns:
+                conns[topic] = w.add_connection(topic, mtype, typestore=ros2)
+            w.write(conns[topic], t, data)
+    assert len(read_rosbag(bag).imu) == len(read_mcap(ok).imu)
+    storage = next(bag.glob("*.zstd"))
+    storage.write_bytes(bombs.zstd_of_zeros(bombs.GIB2))
+    with pytest.raises(DataError, match="inflates to more than"):
+        read_rosbag(bag)
+
+
+def test_ros1_chunks_inflate_to_a_bounded_size(folder, mcaps, monkeypatch):
+    import insproc.io.mcap_stream as mcap_stream
+    from insproc.io.rosbag_input import read_rosbag
+    from tests.rosbag_helpers import mcap_messages, write_ros1_bag
+
+    ok, *_ = mcaps
+    for codec in ("bz2", "lz4"):
+        bag = write_ros1_bag(folder / f"{codec}.bag", mcap_messages(ok), compression=codec)
+        assert len(read_rosbag(bag).imu) == len(read_mcap(ok).imu)
+        monkeypatch.setattr(mcap_stream, "MAX_CHUNK_BYTES", 4096)   # below one chunk
+        with pytest.raises(DataError, match="inflates to more than 4096 bytes"):
+            read_rosbag(bag)
+        monkeypatch.undo()
