@@ -756,12 +756,21 @@ def protection_columns(inputs: dict, epochs: dict, *, smoothed: bool):
     return columns
 
 
+#: Output times whose protection levels :func:`protection_summary` computes at a time.
+PROTECTION_SUMMARY_STEP = 2**18
+
+
 def protection_summary(inputs: dict, epochs: dict, t: np.ndarray, *, smoothed: bool) -> dict:
     """The protection levels at the output times ``t`` in numbers (integrity.json)."""
     from insproc.integrity.protection import levels_at
 
     prior = None if smoothed else epochs["P_r_n_prior"]
-    lv = levels_at(t, epochs["time"], epochs["P_r_n"], prior, inputs, smoothed=smoothed)
+    step = PROTECTION_SUMMARY_STEP      # the levels are epoch-wise: the same in pieces
+    parts = [levels_at(t[i:i + step], epochs["time"], epochs["P_r_n"], prior, inputs,
+                       smoothed=smoothed) for i in range(0, max(int(t.size), 1), step)]
+    lv = {k: np.concatenate([part[k] for part in parts])
+          for k in ("hpl", "vpl", "sigma_h", "limited")}
+    del parts
     fixes = inputs["fixes"]
 
     def spread(a):

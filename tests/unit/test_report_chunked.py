@@ -128,3 +128,17 @@ def test_pieces_compared_in_slices(run_result, monkeypatch):
     monkeypatch.setattr(D, "_COMPARE_SAMPLES", 100)
     chunked, whole, _ = _reports(res, truth)
     assert chunked.sections["comparison"] == whole.sections["comparison"]
+
+
+def test_protection_summary_in_pieces(run_result, monkeypatch):
+    """integrity.json's protection-level numbers computed a slice of output times at a time
+    are those of all at once."""
+    import insproc.pipeline.run as P
+
+    res, _ = run_result
+    inputs = res.integrity["protection"]["inputs"]
+    t = np.asarray(res.trajectory.time)
+    whole = P.protection_summary(inputs, res.epochs, t, smoothed=True)
+    monkeypatch.setattr(P, "PROTECTION_SUMMARY_STEP", 97)
+    assert P.protection_summary(inputs, res.epochs, t, smoothed=True) == whole
+    assert whole["epochs"] == t.size and 0.0 < whole["hpl_m"]["median"] < whole["hpl_m"]["max"]
