@@ -314,8 +314,8 @@ def base_events(base: TimeBase, sensor: str, source: str | None = None) -> list:
     out = []
     for b in base.breaks:
         if b.kind == "wrap":
-            out.append(_event(sensor, b.t_before, b.t_after, "time_wrap", "warning", "unwrapped",
-                              f"{where}the time stamps step back by {-b.step:.9g} s after "
+            out.append(_event(sensor, b.t_before, b.t_after, "time_wrap", "error", "unwrapped",
+                              f"the time stamps step back by {-b.step:.9g} s after "
                               f"t={b.t_before:.6f} s: a tick counter's wrap (modulus "
                               f"{b.modulus:.9g} s); unwrapped", 1))
     from insproc.integrity.inputs import _runs
@@ -408,7 +408,7 @@ def reconcile(bases: dict, logs: dict, *, offset_search: float = 30.0, max_bridg
                 logs[name], _ = shift_after(logs[name], o.t_after, delta)
                 moved[name] += delta
             names = ", ".join(["imu"] + [m for m, _ in matched])
-            events.append(_event("imu", b.t_before, b.t_after, "clock_reset", "warning", "shifted",
+            events.append(_event("imu", b.t_before, b.t_after, "clock_reset", "error", "shifted",
                                  f"every log ({names}) steps back by {-b.step:.6g} s after "
                                  f"t={b.t_before:.3f} s: a logger reset; each continued by the "
                                  f"IMU's shift of {b.shift:+.6g} s", 1))
@@ -428,7 +428,7 @@ def reconcile(bases: dict, logs: dict, *, offset_search: float = 30.0, max_bridg
                                       max_shift=offset_search)
             decided = est is not None and est.offset is not None and est.sigma is not None \
                 and est.confidence >= OFFSET_DECIDED
-            extra = float(est.offset) if decided and abs(est.offset) > est.sigma else 0.0
+            extra = float(est.offset) if decided and abs(est.offset) > 3.0 * est.sigma else 0.0
             if decided and extra < -0.5 * dt_imu:
                 # earlier than the continuation: into the records before the break
                 decided = False
@@ -439,7 +439,7 @@ def reconcile(bases: dict, logs: dict, *, offset_search: float = 30.0, max_bridg
                     logs["imu"], _ = shift_after(logs["imu"], b.t_after, extra)
                     moved["imu"] += extra
                 events.append(_event(
-                    "imu", b.t_before, b.t_after + extra, "clock_reset", "warning", "shifted",
+                    "imu", b.t_before, b.t_after + extra, "clock_reset", "error", "shifted",
                     f"the IMU's time stamps step back by {-b.step:.6g} s after t={b.t_before:.3f} s, "
                     f"the GNSS's do not: an IMU clock reset; continued by {b.shift + extra:+.6g} s "
                     f"(its sample interval bridging the break"
@@ -454,7 +454,7 @@ def reconcile(bases: dict, logs: dict, *, offset_search: float = 30.0, max_bridg
         elif others:
             note = f"{', '.join(others)} do not step back with it"
         events.append(_event(
-            "imu", b.t_before, b.t_after, "time_break", "warning", "flagged",
+            "imu", b.t_before, b.t_after, "time_break", "error", "flagged",
             f"the IMU's time stamps step back by {-b.step:.6g} s after t={b.t_before:.3f} s and "
             f"the break cannot be related ({note}): continued by {b.shift:+.6g} s, the run "
             "restarts there from a new alignment", 1))
@@ -583,10 +583,9 @@ def drop_beyond_imu(logs: dict, *, max_bridge: float = 60.0):
             if not count:
                 continue
             drop |= part
-            where = f"{data.source}: " if getattr(data, "source", None) else ""
             events.append(_event(
                 name, float(t[k]), float(t[k + 1]), "time_break", "error", "excluded",
-                f"{where}the {name} time stamps step {d[k]:.6g} s forward after t={t[k]:.3f} s: "
+                f"the {name} time stamps step {d[k]:.6g} s forward after t={t[k]:.3f} s: "
                 f"{count} record{'s' if count != 1 else ''} outside the IMU log "
                 f"({lo:.3f} .. {hi:.3f} s) left out", count))
         if drop.any():

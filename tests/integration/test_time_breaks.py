@@ -113,7 +113,7 @@ def test_a_u32_microsecond_wrap_is_unwrapped(sim, clean):
         files[name] = _write(sim / f"u32_{name}.csv", header, rows,
                              time=np.mod(rows[:, 0] + shift, U32_US))
     r, traj, out = run(sim, "u32", files["imu"], files["gnss"])
-    assert r.exit_code == 0, r.stderr
+    assert r.exit_code == 1, r.stderr
     said = warnings(r)
     assert sum("tick counter's wrap" in w for w in said) == 2, said     # IMU and GNSS
     assert _same_trajectory(traj, clean, -shift) < 1e-3
@@ -131,7 +131,7 @@ def test_a_u16_millisecond_wrap_is_unwrapped(sim, clean):
         files[name] = _write(sim / f"u16_{name}.csv", header, rows,
                              time_text=[f"{m / 1000:.3f}" for m in ms])
     r, traj, _ = run(sim, "u16", files["imu"], files["gnss"])
-    assert r.exit_code == 0, r.stderr
+    assert r.exit_code == 1, r.stderr
     wraps = int(np.round(clean[-1, 0] * 1000)) // 2**16 - int(np.round(clean[0, 0] * 1000)) // 2**16
     assert wraps >= 2
     assert sum("tick counter's wrap" in w for w in warnings(r)) == 2 * wraps
@@ -149,7 +149,7 @@ def test_a_logger_reset_of_every_sensor_continues_both(sim, clean):
         t[t >= 1030.0 - 1e-9] -= 500.0
         files[name] = _write(sim / f"reset_{name}.csv", header, rows, time=t)
     r, traj, out = run(sim, "reset_all", files["imu"], files["gnss"])
-    assert r.exit_code == 0, r.stderr
+    assert r.exit_code == 1, r.stderr
     said = warnings(r)
     assert len(said) == 1 and "a logger reset" in said[0], said
     assert _same_trajectory(traj, clean) < 1e-3
@@ -165,7 +165,7 @@ def test_an_imu_reset_with_gnss_on_its_own_clock_is_shifted_by_the_motion(sim, c
     t[BREAK:] -= 800.0
     imu = _write(sim / "imu_only_reset.csv", header, rows[keep], time=t[keep])
     r, traj, _ = run(sim, "imu_only", imu, sim / "sim" / "gnss.csv")
-    assert r.exit_code == 0, r.stderr
+    assert r.exit_code == 1, r.stderr
     said = [w for w in warnings(r) if "clock reset" in w]
     assert len(said) == 1, warnings(r)
     # the output epochs are the IMU's: after the break, their times against the truth's
@@ -184,7 +184,7 @@ def test_the_800_s_step_back_with_gnss_keeps_the_whole_log(sim, clean):
     t[BREAK:] -= 800.0
     imu = _write(sim / "back800.csv", header, rows, time=t)
     r, traj, out = run(sim, "back800", imu, sim / "sim" / "gnss.csv")
-    assert r.exit_code == 0, r.stderr
+    assert r.exit_code == 1, r.stderr
     assert any("clock reset" in w for w in warnings(r))
     assert _same_trajectory(traj, clean) < 1e-3
     run_json = json.loads((out / "run.json").read_text())
@@ -222,7 +222,7 @@ def test_a_3_h_gap_gives_two_segments_each_aligned(sim, clean):
         t[t >= 1030.0 - 1e-9] += 3 * 3600.0
         files[name] = _write(sim / f"gap_{name}.csv", header, rows, time=t)
     r, traj, out = run(sim, "gap3h", files["imu"], files["gnss"])
-    assert r.exit_code == 0, r.stderr
+    assert r.exit_code == 1, r.stderr
     said = warnings(r)
     assert any("2 segments" in w for w in said), said
     info = json.loads((out / "run.json").read_text())
