@@ -413,7 +413,7 @@ def _run_segments(config: RunConfig, inputs: RunInputs, imu: ImuData, starts: li
     breaks = ", ".join(f"t={float(imu.time[k]):.3f} s" for k in starts)
     said = IntegrityEvent(
         sensor="imu", channel="time", t_start=float(imu.time[starts[0] - 1]),
-        t_end=float(imu.time[starts[-1]]), type="segment", severity="warning", action="flagged",
+        t_end=float(imu.time[starts[-1]]), type="segment", severity="error", action="flagged",
         samples=n, detail=f"the log is processed as {n} segments, each after a break of its time "
                           f"base re-aligned (breaks at {breaks}; integrity.max_bridge "
                           f"{float(config['integrity.max_bridge']):g} s); {len(parts)} processed")
@@ -643,9 +643,8 @@ def run_findings(config: RunConfig, result: RunResult, input_events, solution_ev
     checks' errors (envelope, covariance), and the guard's findings (integrity.guard)."""
     from insproc.integrity.guard import check_left_out, guard_findings, input_summaries
 
-    findings = input_summaries(input_events)
-    findings += [e for e in input_events if e.type in TIME_BASE_REPAIRS
-                 and e.action in ("unwrapped", "shifted", "flagged")]   # time-base repairs
+    findings = input_summaries(e for e in input_events if e.type not in TIME_BASE_REPAIRS)
+    findings += [e for e in input_events if e.type in TIME_BASE_REPAIRS]   # each its own line
     alignment = (result.info.get("initial_state") or {}).get("alignment")
     if alignment is not None:           # an IMU on its side: the vehicle's attitude is not it
         from insproc.pipeline.align import tilt_findings
