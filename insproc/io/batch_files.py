@@ -104,6 +104,13 @@ class LogFolder:
         """Swap the staging folder onto ``OUTROOT/<name>``."""
         self.check_target()
         had_old = self.final.exists()
+        if had_old:         # one atomic swap where the system has one; the old set then
+            from insproc.io.atomic import exchange      # sits at the staging name
+
+            if exchange(self.staging, self.final):
+                _fsync_dir(self.outroot)
+                shutil.rmtree(self.staging, ignore_errors=True)
+                return
         if had_old:
             os.rename(self.final, self._old)
         os.rename(self.staging, self.final)

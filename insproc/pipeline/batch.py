@@ -47,7 +47,7 @@ __all__ = [
     "WORKER_ENV",
     "DEFAULT_TOLERANCE", "decide", "trajectory_metrics", "filter_metrics", "reference_metrics",
     "summary_row", "batch_statistics", "Finding", "compare_with_baseline", "parse_tolerances",
-    "Progress", "execute", "default_workers",
+    "Progress", "execute", "default_workers", "check_scheduler",
 ]
 
 #: The log was processed and its outputs are complete.
@@ -553,7 +553,8 @@ def execute(fn: Callable[[Any], dict], jobs: Sequence[Any], *, workers: int,
     ConfigError
         The scheduler cannot be reached.
     KeyboardInterrupt
-        After cancelling the jobs not yet started.
+        After cancelling the jobs not yet started and ending every worker (local processes,
+        a LocalCluster): when it propagates, no worker of the batch is running.
     """
     if not jobs:
         return
@@ -585,10 +586,41 @@ def _run_processes(fn, jobs, workers, on_result, on_failure) -> None:
 _started = None  # in a worker process: the queue on which each job announces its start
 
 
-def _init_process(started) -> None:
+def _init_process(started, parent: int | None = None) -> None:
+    """A pool worker: dies with the batch (insproc.pipeline.lifetime), leaves Ctrl-C to it (a
+    terminal's SIGINT reaches the whole process group; the batch ends its workers itself)."""
+    import signal
+
+    from insproc.pipeline.lifetime import die_with_parent
+
     global _started
+    die_with_parent(parent)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _started = started
     init_worker()
+
+
+#: Seconds a worker has to end after SIGTERM before it is killed.
+STOP_GRACE_S = 5.0
+
+
+def _stop_workers(processes) -> None:
+    """SIGTERM to every worker, SIGKILL to those still there after :data:`STOP_GRACE_S`;
+    returns when all have ended (so that none writes after the batch tidied up)."""
+    for process in processes:
+        try:
+            process.terminate()
+        except (OSError, ValueError, AttributeError):
+            pass
+    deadline = time.monotonic() + STOP_GRACE_S
+    for process in processes:
+        try:
+            process.join(max(0.0, deadline - time.monotonic()))
+            if process.is_alive():
+                process.kill()
+                process.join(STOP_GRACE_S)
+        except (OSError, ValueError, AttributeError, AssertionError):
+            pass
 
 
 def _tracked(fn, token: int, job):
@@ -607,7 +639,7 @@ def _pool_round(fn, jobs, workers, on_result, on_failure) -> tuple[list, list]:
     context = multiprocessing.get_context("spawn")
     started_q = context.SimpleQueue()
     pool = cf.ProcessPoolExecutor(max_workers=max(1, min(workers, len(jobs))), mp_context=context,
-                                  initializer=_init_process, initargs=(started_q,))
+                                  initializer=_init_process, initargs=(started_q, os.getpid()))
     futures = {pool.submit(_tracked, fn, k, job): k for k, job in enumerate(jobs)}
     started: set[int] = set()
     finished: set[int] = set()
@@ -626,9 +658,11 @@ def _pool_round(fn, jobs, workers, on_result, on_failure) -> tuple[list, list]:
                 on_result(jobs[k], value)
             finished.add(k)
     except BaseException:  # an interrupt: stop the workers now, their logs are lost
-        for process in list((getattr(pool, "_processes", None) or {}).values()):
-            process.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
+        from insproc.io.outputs import deferred_signals
+
+        with deferred_signals():        # a second Ctrl-C must not leave workers behind
+            _stop_workers(list((getattr(pool, "_processes", None) or {}).values()))
+            pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown(wait=not broken, cancel_futures=True)
     if not broken:
@@ -640,6 +674,25 @@ def _pool_round(fn, jobs, workers, on_result, on_failure) -> tuple[list, list]:
     return suspects, rest
 
 
+#: Address schemes of a Dask scheduler (distributed.comm).
+DASK_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
+
+
+def check_scheduler(scheduler: str) -> None:
+    """Refuse (ConfigError) a ``--scheduler`` that is neither ``local`` nor an address of a
+    known scheme, before anything is started."""
+    if scheduler == "local":
+        return
+    scheme, sep, rest = scheduler.partition("://")
+    if not sep:
+        raise ConfigError(f"{scheduler!r} is not a scheduler address", source="--scheduler",
+                          hint="give 'local' or tcp://HOST:PORT")
+    if scheme not in DASK_SCHEMES or not rest:
+        raise ConfigError(f"{scheduler!r} is not a scheduler address (scheme {scheme!r})",
+                          source="--scheduler",
+                          hint="give 'local' or " + ", ".join(f"{k}://HOST:PORT" for k in DASK_SCHEMES[:4]))
+
+
 def _run_dask(fn, jobs, workers, scheduler, on_result, on_failure) -> None:
     import logging
 
@@ -649,6 +702,7 @@ def _run_dask(fn, jobs, workers, scheduler, on_result, on_failure) -> None:
         raise ConfigError("the Dask engine needs the 'distributed' package", source="--scheduler",
                           hint="pip install distributed") from None
 
+    check_scheduler(scheduler)
     quiet_logs = logging.getLogger().getEffectiveLevel() >= logging.WARNING
     dask_logger = logging.getLogger("distributed")
     dask_level = dask_logger.level
@@ -674,6 +728,7 @@ def _run_dask(fn, jobs, workers, scheduler, on_result, on_failure) -> None:
         dask_logger.setLevel(dask_level)
         raise
     token = uuid.uuid4().hex[:8]
+    interrupted = False
     try:
         futures = {}
         for k, job in enumerate(jobs):
@@ -691,10 +746,18 @@ def _run_dask(fn, jobs, workers, scheduler, on_result, on_failure) -> None:
                     on_result(job, value)
                 fut.release()
         except BaseException:
+            interrupted = True
             client.cancel([f for f, _ in futures.values()])
             raise
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-        dask_logger.setLevel(dask_level)
+        from insproc.io.outputs import deferred_signals
+
+        with deferred_signals():    # the cluster's workers end before the batch does
+            if interrupted:         # the cluster's complaints about its stopped work: none
+                for name in [n for n in logging.root.manager.loggerDict if n.startswith("distributed")]:
+                    logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+                dask_logger.setLevel(logging.CRITICAL + 1)
+            client.close()
+            if cluster is not None:
+                cluster.close()
+            dask_logger.setLevel(dask_level)

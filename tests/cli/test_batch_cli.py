@@ -211,6 +211,9 @@ def test_a_log_folder_holds_what_run_writes(fleet, runner, tmp_path):
     for rec in (a, b):
         del rec["created_utc"], rec["command"], rec["stats"]["timings"], rec["stats"]["epochs_per_s"]
         del rec["stats"]["smoother"]["backward_s"]
+    outputs_a, outputs_b = a.pop("outputs"), b.pop("outputs")     # the reports hold times
+    assert outputs_a.keys() == outputs_b.keys()
+    assert all(outputs_a[name] == outputs_b[name] for name in RUN_FILES - {"run.json"})
     assert a == b
 
 

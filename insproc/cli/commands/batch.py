@@ -67,13 +67,13 @@ def batch_command(ctx: click.Context, sources: tuple[str, ...], outroot: str, co
     from insproc.errors import ConfigError
     from insproc.io.batch_files import (BatchLock, outputs_complete, read_record, read_summary,
                                         recover, write_summary)
+    from insproc.io.outputs import deferred_signals, remove_leftovers
     from insproc.io.manifest import expand_sources, fingerprint
     from insproc.pipeline import batch as B
 
     log = logging.getLogger("insproc.batch")
-    if scheduler is not None and scheduler != "local" and "://" not in scheduler:
-        raise ConfigError(f"{scheduler!r} is not a scheduler address", source="--scheduler",
-                          hint="give 'local' or tcp://HOST:PORT")
+    if scheduler is not None and scheduler != "local":
+        B.check_scheduler(scheduler)
     default_tol, per_metric = B.parse_tolerances(tolerances)
     base_doc = read_summary(baseline) if baseline is not None else None
     specs = expand_sources(sources, base_config=config, outroot=outroot)
@@ -91,6 +91,7 @@ def batch_command(ctx: click.Context, sources: tuple[str, ...], outroot: str, co
     records: dict[str, tuple[dict, str]] = {}
     with BatchLock(root):
         recover(root)
+        remove_leftovers(root, siblings=False)      # of runs in workers killed with a batch
         todo = []
         for spec in specs:
             record = read_record(root, spec.name)
@@ -169,8 +170,11 @@ def batch_command(ctx: click.Context, sources: tuple[str, ...], outroot: str, co
         try:
             B.execute(process_log, todo, workers=n_workers, scheduler=scheduler,
                       on_result=on_result, on_failure=on_failure)
-        except KeyboardInterrupt:
-            finish(interrupted=True)
+        except KeyboardInterrupt:     # Ctrl-C, SIGTERM: the workers have ended
+            with deferred_signals():
+                recover(root)                       # no staging folder of a stopped log stays
+                remove_leftovers(root, siblings=False, say=False)
+                finish(interrupted=True)
             raise
         finally:
             if show:
