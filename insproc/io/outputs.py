@@ -55,7 +55,7 @@ from typing import Iterator
 
 from insproc.errors import InsprocError
 
-__all__ = ["OutputDir", "remove_leftovers", "deferred_signals", "process_alive"]
+__all__ = ["OutputDir", "remove_leftovers", "deferred_signals", "process_alive", "config_inputs"]
 
 #: A temporary name of this scheme: ``.<name>.insproc-<pid>-<token>[.tmp|.scratch|.old]``, or
 #: the ``atomic_write`` temporary ``.<name>.tmp-insproc-<pid>-<random>``.
@@ -262,6 +262,17 @@ def _fsync(path: Path) -> None:
 
 def _contains(outer: Path, inner: Path) -> bool:
     return inner == outer or outer in inner.parents
+
+
+def config_inputs(cfg) -> list:
+    """The input files a run config names (``imu.file``, ``gnss.file``, ``mag.file``,
+    ``odometry.file``), for :meth:`OutputDir.refuse_inputs`."""
+    files = [getattr(getattr(cfg, name, None), "file", None) for name in ("imu", "gnss", "mag")]
+    try:
+        files.append(cfg["odometry.file"])
+    except (KeyError, TypeError):
+        pass
+    return files
 
 
 class OutputDir:

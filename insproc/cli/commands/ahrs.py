@@ -90,7 +90,7 @@ def ahrs_command(ctx: click.Context, config: str | None, output_dir: str, method
     from insproc.cli.logs import OWN_FIELD_TEST, checked_logs, log_argument, read_logs
     from insproc.integrity.guard import verdict_of
     from insproc.io.csv import read_trajectory, write_table
-    from insproc.io.outputs import OutputDir
+    from insproc.io.outputs import OutputDir, config_inputs
     from insproc.io.report_files import REPORT_OUTPUTS, write_report
     from insproc.pipeline.ahrs import attitude_report, attitude_table, run_ahrs_log, with_method
 
@@ -101,6 +101,7 @@ def ahrs_command(ctx: click.Context, config: str | None, output_dir: str, method
     require_imu(cfg)
     out = OutputDir(output_dir, overwrite=overwrite)
     out.check_free(*OUTPUTS, *REPORT_OUTPUTS)
+    out.refuse_inputs(config, calibration, truth_path, *config_inputs(cfg))
     logs = read_logs(cfg, gnss=False)
     cfg = logs.cfg
     checked = checked_logs(logs, ignore=OWN_FIELD_TEST)     # its own field gate

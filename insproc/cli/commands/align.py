@@ -34,7 +34,7 @@ def align_command(ctx: click.Context, config: str | None, output_dir: str, overw
     from insproc.cli.common import finish_with_findings, load_run_config, require_imu
     from insproc.cli.logs import OWN_FIELD_TEST, checked_logs, log_argument, read_logs
     from insproc.errors import ConfigError
-    from insproc.io.outputs import OutputDir
+    from insproc.io.outputs import OutputDir, config_inputs
     from insproc.pipeline.align import align, alignment_findings
     from insproc.pipeline.run import imu_spec
 
@@ -44,6 +44,7 @@ def align_command(ctx: click.Context, config: str | None, output_dir: str, overw
     require_imu(cfg)
     out = OutputDir(output_dir, overwrite=overwrite)
     out.check_free("alignment.json")
+    out.refuse_inputs(config, *config_inputs(cfg))
     logs = read_logs(cfg)
     cfg = logs.cfg
     checked = checked_logs(logs, ignore=OWN_FIELD_TEST)     # its own anomaly test

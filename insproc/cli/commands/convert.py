@@ -165,6 +165,7 @@ def _mcap_to_csv(path: str, out: Path, config_path: str | None, overwrite: bool)
 
         with OutputDir(out, overwrite=overwrite) as od:
             od.check_free(*[t.name for t, _ in targets])
+            od.refuse_inputs(path, config_path)
             for target, write in targets:
                 write(od.stage(target.name))
     else:

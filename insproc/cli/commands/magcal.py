@@ -36,7 +36,7 @@ def magcal_command(ctx: click.Context, config: str | None, output: str, intensit
     from insproc.cli.common import finish_with_findings, load_run_config
     from insproc.cli.logs import OWN_FIELD_TEST, checked_logs, log_argument, read_logs
     from insproc.errors import ConfigError, DataError
-    from insproc.io.outputs import OutputDir
+    from insproc.io.outputs import OutputDir, config_inputs
     from insproc.pipeline.align import FIELD_CHECK_YEAR
     from insproc.sensors.magcal import calibrate
 
@@ -46,8 +46,10 @@ def magcal_command(ctx: click.Context, config: str | None, output: str, intensit
     if cfg.mag.file is None:
         raise ConfigError("no magnetometer log given", source="mag.file", hint="--mag FILE")
     target = Path(output)
-    out = OutputDir(target.parent if str(target.parent) else ".", overwrite=overwrite)
+    out = OutputDir(target.parent if str(target.parent) else ".", overwrite=overwrite,
+                    mode="files")
     out.check_free(target.name)
+    out.refuse_inputs(config, *config_inputs(cfg))
     need_gnss = intensity is None and not cfg.init.has_position
     logs = read_logs(cfg, imu=False, gnss=need_gnss)
     cfg = logs.cfg

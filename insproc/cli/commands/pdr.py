@@ -41,7 +41,7 @@ def pdr_command(ctx: click.Context, config: str | None, output_dir: str, step_mo
     from insproc.cli.logs import OWN_FIELD_TEST, checked_logs, log_argument, read_logs
     from insproc.errors import ConfigError
     from insproc.io.csv import write_table
-    from insproc.io.outputs import OutputDir
+    from insproc.io.outputs import OutputDir, config_inputs
     from insproc.pipeline.pdr import run_pdr
 
     overrides, origin = collect_overrides(params)
@@ -56,6 +56,7 @@ def pdr_command(ctx: click.Context, config: str | None, output_dir: str, step_mo
     require_imu(cfg)
     out = OutputDir(output_dir, overwrite=overwrite)
     out.check_free("steps.csv", "track.csv", "pdr.json")
+    out.refuse_inputs(config, *config_inputs(cfg))
     logs = read_logs(cfg)
     cfg = logs.cfg
     checked = checked_logs(logs, ignore=OWN_FIELD_TEST)

@@ -99,6 +99,7 @@ def report_command(trajectory: str, truth: str | None, config: str | None,
     windows = _windows(outages)
     out = OutputDir(output_dir, overwrite=overwrite)
     out.check_free(*REPORT_OUTPUTS)
+    out.refuse_inputs(trajectory, truth, states_path, innovations_path, run_path, gnss_path, config)
 
     traj = read_trajectory(trajectory)
     reference, layout = None, None

@@ -54,6 +54,7 @@ def simulate_command(ctx: click.Context, scenario: str, output_dir: str, seed: i
             names.append("stance_truth.csv")
     out = OutputDir(output_dir, overwrite=overwrite)
     out.check_free(*names)
+    out.refuse_inputs(scenario)
     with progress_bar(progress_enabled(ctx, quiet), "simulate") as on_progress:
         result = run_scenario(scen, seed, load_errors=scenario_error_loader, on_progress=on_progress)
     result.record["insproc_version"] = __version__

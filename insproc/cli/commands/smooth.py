@@ -56,6 +56,7 @@ def smooth_command(ctx: click.Context, run_dir: str, output_dir: str | None, ove
 
     out = OutputDir(output_dir if output_dir is not None else run_dir, overwrite=overwrite)
     out.check_free("smoothed.csv", "smoothed_states.csv", "smooth.json")
+    out.refuse_inputs(imu_path)     # the store is read, never replaced
     epochs, traj, stats = smooth_stored(store, imu)
     guard = store.meta.get("guard")
     try:
