@@ -55,7 +55,8 @@ from typing import Iterator
 
 from insproc.errors import InsprocError
 
-__all__ = ["OutputDir", "remove_leftovers", "deferred_signals", "process_alive", "config_inputs"]
+__all__ = ["OutputDir", "remove_leftovers", "deferred_signals", "process_alive", "config_inputs",
+           "manifest_problems"]
 
 #: A temporary name of this scheme: ``.<name>.insproc-<pid>-<token>[.tmp|.scratch|.old]``, or
 #: the ``atomic_write`` temporary ``.<name>.tmp-insproc-<pid>-<random>``.
@@ -262,6 +263,31 @@ def _fsync(path: Path) -> None:
 
 def _contains(outer: Path, inner: Path) -> bool:
     return inner == outer or outer in inner.parents
+
+
+def manifest_problems(folder: str | Path, manifest: str = "run.json") -> list[str]:
+    """What keeps ``folder`` from being a complete set: no manifest, a manifest without
+    ``outputs``, an output missing or not matching its SHA-256.  Empty: complete."""
+    from insproc.io.manifest import sha256_file
+
+    folder = Path(folder)
+    try:
+        record = json.loads((folder / manifest).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return [f"no {manifest}"]
+    except (OSError, ValueError) as exc:
+        return [f"{manifest} unreadable: {exc}"]
+    outputs = record.get("outputs") if isinstance(record, dict) else None
+    if not isinstance(outputs, dict):
+        return [f"{manifest} names no outputs"]
+    problems = []
+    for name, digest in outputs.items():
+        path = folder / str(name)
+        if not path.is_file():
+            problems.append(f"{name} missing")
+        elif sha256_file(path) != digest:
+            problems.append(f"{name} differs from its SHA-256 in {manifest}")
+    return problems
 
 
 def config_inputs(cfg) -> list:
