@@ -42,7 +42,6 @@ from insproc.io.columnmap import GNSS_FIELDS, IMU_FIELDS, MAG_FIELDS, ColumnMap
 from insproc.io.csv import (
     _BOM,
     _GNSS_GROUPS,
-    MAX_DECOMPRESSED_BYTES,
     MAX_LINE_BYTES,
     _Field,
     _fast_parse,

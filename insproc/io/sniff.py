@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from insproc.errors import DataError, InsprocError
-from insproc.io.csv import MAX_DECOMPRESSED_BYTES, _load
+from insproc.io.csv import _load
 from insproc.io.rawcsv import _looks_cut
 
 __all__ = [
