@@ -1,0 +1,1 @@
+"""The hostile-input suite: broken, mislabelled and malicious inputs of every reader."""
