@@ -320,12 +320,16 @@ def csv_case(sensor: str, name: str) -> Case:
         lines = ctx.lines(sensor)
         path = ctx.write(f"{sensor}.csv", mutate(lines[0], lines[1:]))
         inv = ctx.logs(**{sensor: path})
-        inv.names = f"{sensor}.csv"
+        inv.names = f"{sensor}.csv" + LINE_OF_REFUSAL.get(name, "")
         if sensor == "mag":
             inv.inspect = None
         return inv
 
     return Case(f"{sensor}-{name}", tuple(expect), build)
+
+
+#: Where a refusal of a CSV mutation must point: the header line (a missing column).
+LINE_OF_REFUSAL = {"missing-column": ":1:", "binary-garbage": ":1:"}
 
 
 # ------------------------------------------------------------------------------------------
