@@ -219,6 +219,29 @@ def m_stamp_1e300(h, rows):
     return _join(h, rows[:-1] + [",".join(c)])
 
 
+def m_stamp_1e300_mid(h, rows):
+    k = _mid(rows)
+    c = _cells(rows[k])
+    c[0] = "1e300"
+    return _join(h, _with_row(rows, k, ",".join(c)))
+
+
+def m_stamp_negative_mid(h, rows):
+    k = _mid(rows)
+    c = _cells(rows[k])
+    c[0] = "-1e9"
+    return _join(h, _with_row(rows, k, ",".join(c)))
+
+
+def m_time_wraps(h, rows):
+    """A tick counter that wraps every 12 s."""
+    def wrap(r):
+        c = _cells(r)
+        c[0] = repr(round(float(c[0]) % 12.0, 9))
+        return ",".join(c)
+    return _join(h, [wrap(r) for r in rows])
+
+
 def m_duplicated(h, rows):
     k = _mid(rows)
     return _join(h, rows[:k + 1] + [rows[k]] + rows[k + 1:])
@@ -298,6 +321,9 @@ CSV_MUTATIONS: dict[str, tuple[Callable, dict | tuple]] = {
     "inf-cell": (_cell_value("inf"), (REPAIR,)),
     "1e308-cell": (_cell_value("1e308"), (REPAIR,)),
     "stamp-1e300": (m_stamp_1e300, (REPAIR,)),
+    "stamp-1e300-mid": (m_stamp_1e300_mid, (REPAIR,)),
+    "stamp-negative-mid": (m_stamp_negative_mid, (REPAIR,)),
+    "time-wraps": (m_time_wraps, (REPAIR,)),
     "duplicated-time": (m_duplicated, (REPAIR,)),
     "backward-time": (m_backward, (REPAIR,)),
     "unsorted": (m_unsorted, (REPAIR, REFUSE)),
@@ -784,9 +810,10 @@ def all_cases() -> list[Case]:
 # ------------------------------------------------------------------------------------------
 # What fails today, by cause (strict xfails: a fix turns the test red; then remove the entry).
 
-_WARN_EXIT_0 = ("run exits 0 after an 'insproc: warning:' line saying records were left out or "
-                "bridged (the exit status follows only findings of severity error: "
-                "insproc/cli/commands/run.py left_out, insproc/cli/common.py)")
+_WARN_EXIT_0 = ("run exits 0 after an 'insproc: warning:' line saying records were left out "
+                "(incomplete line, GNSS outlier, mag_field: severity warning in "
+                "insproc/integrity/guard.py input_summaries; the exit status follows only "
+                "severity error, insproc/cli/common.py finish_with_findings)")
 _CHECK_WARNS = "check exits 1 on it where run exits 0"
 _SILENT = "run exits 0 with nothing on stderr although {}"
 
@@ -824,7 +851,8 @@ XFAILS: dict[str, dict[str, str]] = {
     "batch-missing-log": {
         "batch": "batch exits 0 with no 'insproc: warning:' line when a log of the manifest "
                  "fails, and names a hidden staging file (.b.<token>.staging/.config.yaml:3) "
-                 "instead of manifest.yaml:4 (insproc/pipeline/batch.py)"},
+                 "instead of manifest.yaml:4 (exit status: insproc/cli/commands/batch.py "
+                 "batch_command counts suspect logs only)"},
 }
 
 
