@@ -49,3 +49,9 @@ lint: $(STAMP_TEST)
 
 clean:
 	rm -rf $(OUT) .pytest_cache .hypothesis benchmarks/data
+
+# SIGINT, SIGTERM, SIGKILL at 20 random moments of `insproc run` and `insproc batch`, the
+# output invariants checked after each (not part of `make test`) -> benchmarks/kill_test.json
+.PHONY: kill-test
+kill-test: $(STAMP_TEST)
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python benchmarks/kill_test.py
