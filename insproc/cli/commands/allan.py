@@ -46,7 +46,7 @@ def allan_command(ctx: click.Context, config: str | None, output: str, plot: str
     from insproc.cli.common import finish_with_findings, load_run_config, require_imu
     from insproc.cli.logs import checked_logs, log_argument, read_logs
     from insproc.errors import DataError
-    from insproc.io.outputs import OutputDir
+    from insproc.io.outputs import OutputDir, config_inputs
     from insproc.sensors.allan import fit_noise_model, overlapping_adev
 
     overrides, origin = collect_overrides(params)
@@ -54,8 +54,10 @@ def allan_command(ctx: click.Context, config: str | None, output: str, plot: str
     cfg = load_run_config(config, overrides, origin)
     require_imu(cfg)
     target = Path(output)
-    out = OutputDir(target.parent if str(target.parent) else ".", overwrite=overwrite)
+    out = OutputDir(target.parent if str(target.parent) else ".", overwrite=overwrite,
+                    mode="files")
     out.check_free(target.name, *([Path(plot).name] if plot else []))
+    out.refuse_inputs(config, *config_inputs(cfg))
     logs = read_logs(cfg, gnss=False, mag=False, strapdown=False)
     checked = checked_logs(logs)
     imu = checked.imu.between(cfg.start, cfg.end)
