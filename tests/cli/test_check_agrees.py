@@ -67,7 +67,34 @@ def _mcap_without_imu(sim: Path, path: Path) -> Path:
                             "/fix": ("sensor_msgs/msg/NavSatFix", fixes)})
 
 
-#: case -> (inputs maker (sim, tmp) -> (imu, gnss), expected exit status, stderr fragments)
+def _nmea(sim: Path, tmp: Path) -> tuple[Path, Path]:
+    """The simulated drive with its fixes as NMEA GGA + RMC sentences on 2025-07-08 from
+    19:34:00 UTC, and the IMU log on GPS time (seconds of week: 243258 s at the start)."""
+    def sentence(body: str) -> str:
+        c = 0
+        for ch in body:
+            c ^= ord(ch)
+        return f"${body}*{c:02X}"
+
+    def dm(value: float, width: int) -> str:
+        deg = int(abs(value))
+        return f"{deg:0{width}d}{(abs(value) - deg) * 60:07.4f}"
+
+    lines = []
+    for t, lat, lon, h, vn, ve in pl.read_csv(sim / "gnss.csv").select(
+            "time", "lat", "lon", "height", "vel_n", "vel_e").iter_rows():
+        hms = f"19{34 + int(t) // 60:02d}{int(t) % 60:02d}.00"
+        fix = f"{dm(lat, 2)},N,{dm(lon, 3)},E"
+        knots, course = np.hypot(vn, ve) * 3600 / 1852, np.degrees(np.arctan2(ve, vn)) % 360
+        lines.append(sentence(f"GPRMC,{hms},A,{fix},{knots:.3f},{course:.2f},080725,,,A"))
+        lines.append(sentence(f"GNGGA,{hms},{fix},4,20,0.7,{h:.3f},M,0.0,M,1.0,0000"))
+    (tmp / "gnss.nmea").write_text("\n".join(lines) + "\n")
+    imu = _imu(sim, tmp / "imu.csv", lambda f: f.with_columns(pl.col("time") + 243258.0))
+    return imu, tmp / "gnss.nmea"
+
+
+#: case -> (inputs maker (sim, tmp) -> (imu, gnss), expected exit status, stderr fragments);
+#: expected None: the run's (not a refusal), whatever it is
 CASES = {
     "clean": (lambda s, d: (s / "imu.csv", s / "gnss.csv"), 0, []),
     "accel-in-g": (lambda s, d: (_imu(s, d / "imu.csv", lambda f: f.with_columns(
@@ -95,8 +122,13 @@ CASES = {
         ["gnss.csv:7: a GNSS position sigma of -0.5 at t=5.000 s", "46 epochs"]),
     "gnss-not-overlapping": (lambda s, d: (s / "imu.csv", _gnss(s, d / "gnss.csv", lambda f:
         f.with_columns(pl.col("time") + 1000.0))), 2,
-        ["gnss.csv: the GNSS log (1000.000 .. 1050.000 s) does not overlap the IMU log "
-         "(0.000 .. 50.000 s)"]),
+        [("gnss.csv: the GNSS log (1000.000 .. 1050.000 s) does not overlap the IMU log "
+          "(0.000 .. 50.000 s)")]),
+    "gnss-sigma-1e300": (lambda s, d: (s / "imu.csv", _gnss(s, d / "gnss.csv", lambda f:
+        f.with_columns(pl.when(pl.col("time") == 20.0).then(1e300).otherwise(pl.col("sigma_e"))
+                       .alias("sigma_e")))), 2,
+        ["gnss.csv:22: a GNSS position sigma of 1e+300 at t=20.000 s"]),
+    "gnss-nmea": (_nmea, None, []),
     "mcap-without-imu-messages": (lambda s, d: (_mcap_without_imu(s, d / "log.mcap"), None), 2,
                                   ["log.mcap: the log has no IMU messages", "imu.topic"]),
 }
@@ -112,6 +144,9 @@ def test_check_and_run_agree(sim, tmp_path, case):
     ran = runner.invoke(cli, ["run", *inputs, "-o", str(tmp_path / "out"), "--no-plots",
                               "--quiet"])
     checked = runner.invoke(cli, ["check", *inputs])
+    if expected is None:
+        assert ran.exit_code in (0, 1), ran.output
+        expected = ran.exit_code
     for name, res in (("run", ran), ("check", checked)):
         assert res.exception is None or isinstance(res.exception, SystemExit), \
             (name, res.exception)

@@ -12,29 +12,30 @@ IMU_CSV = ("time,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z\n"
            + "".join(f"{0.01 * k:.2f},0.0001,-0.0002,0.0001,0.01,-0.02,-9.81\n"
                      for k in range(1, 1001)))
 GNSS_CSV = ("time,lat,lon,height,sigma_n,sigma_e,sigma_d\n"
-            + "".join(f"{k:.1f},45.0,7.0,250.0,0.5,0.5,1.0\n" for k in range(0, 11)))
+            + "".join(f"{k:.1f},45.0,7.0,250.0,0.5,0.5,1.0\n" for k in range(11)))
 
 #: case -> (config text, the key and message of the refusal)
 CASES = {
     # was accepted by validate, refused by run when it built the filter's IMU spec
     "imu-errors-without-unit": (
-        "imu:\n  file: imu.csv\n  grade: tactical\n  errors:\n    gyroscope: {noise: 5}\n"
-        "gnss: {file: gnss.csv}\n", "imu.errors.gyroscope.noise", "5 has no unit"),
+        ("imu:\n  file: imu.csv\n  grade: tactical\n  errors:\n    gyroscope: {noise: 5}\n"
+         "gnss: {file: gnss.csv}\n"), "imu.errors.gyroscope.noise", "5 has no unit"),
     # was accepted by validate; run crashed (ZeroDivisionError in the smoother: no process
     # noise without the accelerometer noise)
     "imu-errors-without-noise": (
-        "imu:\n  file: imu.csv\n  errors:\n    gyroscope: {noise: 0.1 deg/sqrt(h)}\n"
-        "gnss: {file: gnss.csv}\ninit: {attitude: [0, 0, 0]}\n",
+        ("imu:\n  file: imu.csv\n  errors:\n    gyroscope: {noise: 0.1 deg/sqrt(h)}\n"
+         "gnss: {file: gnss.csv}\ninit: {attitude: [0, 0, 0]}\n"),
         "imu.errors.accelerometer.noise", "the filter needs the accelerometer noise"),
     "clock-offset-without-gnss": (
         "imu: {file: imu.csv, grade: tactical, estimate_time_offset: true}\n",
         "imu.estimate_time_offset", "needs a GNSS log"),
     "pdr-coefficients": (
-        "imu: {file: imu.csv, grade: tactical}\ngnss: {file: gnss.csv}\n"
-        "pdr:\n  coefficients: {hopping: [0.7]}\n", "pdr.coefficients.hopping",
+        ("imu: {file: imu.csv, grade: tactical}\ngnss: {file: gnss.csv}\n"
+         "pdr:\n  coefficients: {hopping: [0.7]}\n"), "pdr.coefficients.hopping",
         "unknown motion type 'hopping'"),
     "eci-with-the-filter": (
-        "imu: {file: imu.csv, grade: tactical}\ngnss: {file: gnss.csv}\nnav: {mechanization: eci}\n",
+        ("imu: {file: imu.csv, grade: tactical}\ngnss: {file: gnss.csv}\n"
+         "nav: {mechanization: eci}\n"),
         "nav.mechanization", "the filter runs on the NED mechanization"),
     "missing-file": ("imu: {file: imu.csv, grade: tactical}\nmag: {file: nothere.csv}\n",
                      "mag.file", "nothere.csv' not found"),
