@@ -5,7 +5,8 @@ the data go to ``.<name>.tmp-insproc-<pid>-XXXXXX`` in the target's directory (t
 later command recognise the file of a dead process: :mod:`insproc.io.outputs`), are flushed and fsynced,
 and :func:`os.replace` moves them onto the target only when the ``with`` block completes.
 On any exception (including ``KeyboardInterrupt``) the temporary file is deleted and the
-exception propagates; an existing target is left untouched.
+exception propagates; an existing target is left untouched.  The temporaries of the same
+target that killed processes left are removed first (insproc.io.outputs.remove_dead_temps).
 
 The path ``-`` means standard output (``sys.stdout`` in text mode, ``sys.stdout.buffer`` in
 binary mode), written directly without a temporary file.
@@ -187,6 +188,9 @@ def atomic_write(
     if target.is_dir():
         raise _write_error(target, IsADirectoryError(21, "Is a directory"))
     directory = target.parent
+    from insproc.io.outputs import remove_dead_temps
+
+    remove_dead_temps(target)       # what a killed writer of this target left
     try:
         fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.tmp-{temp_tag()}", dir=directory)
     except OSError as exc:

@@ -56,7 +56,7 @@ from typing import Iterator
 from insproc.errors import InsprocError
 
 __all__ = ["OutputDir", "remove_leftovers", "deferred_signals", "process_alive", "config_inputs",
-           "manifest_problems"]
+           "manifest_problems", "remove_dead_temps"]
 
 #: A temporary name of this scheme: ``.<name>.insproc-<pid>-<token>[.tmp|.scratch|.old]``, or
 #: the ``atomic_write`` temporary ``.<name>.tmp-insproc-<pid>-<random>``.
@@ -226,6 +226,24 @@ def remove_leftovers(folder: str | Path, *, siblings: bool = True, say: bool = T
                          f"({size / 1e6:.1f} MB)\n")
         sys.stderr.flush()
     return count, size
+
+
+def remove_dead_temps(target: str | Path) -> int:
+    """Remove the ``atomic_write`` temporaries of ``target`` that dead processes left beside
+    it (one ``insproc: info:`` line when there were any); returns how many."""
+    target = Path(target)
+    found = [e for e in _leftovers_in(target.parent if str(target.parent) else Path("."),
+                                      {target.name})
+             if e.name.startswith(f".{target.name}.tmp-insproc-") and not e.is_dir()]
+    size = sum(_size(e) for e in found)
+    for entry in found:
+        _remove(entry)
+    if found:
+        sys.stderr.write(f"insproc: info: {target.parent}: removed {len(found)} left-over"
+                         f"{'s' if len(found) != 1 else ''} of interrupted runs "
+                         f"({size / 1e6:.1f} MB)\n")
+        sys.stderr.flush()
+    return len(found)
 
 
 def _is_temp(name: str) -> bool:

@@ -257,3 +257,17 @@ def test_single_file_commands_do_not_swap_their_folder(tmp_path):
     assert tmp_path.stat().st_ino == inode
     assert (tmp_path / "spec.yaml").read_text() == "a: 1\n" and (tmp_path / "keep.txt").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.txt", "spec.yaml"]
+
+
+def test_an_atomic_write_removes_what_a_killed_writer_of_its_target_left(tmp_path, capsys):
+    from insproc.io.atomic import atomic_write_text
+
+    dead = tmp_path / f".plot.png.tmp-insproc-{dead_pid()}-a1b2c3d4"
+    live = tmp_path / f".plot.png.tmp-insproc-{os.getpid()}-e5f6a7b8"
+    other = tmp_path / f".track.csv.tmp-insproc-{dead_pid()}-a1b2c3d4"
+    for p in (dead, live, other):
+        p.write_bytes(b"\0" * 4096)
+    atomic_write_text(tmp_path / "plot.png", "png")
+    assert not dead.exists() and live.exists() and other.exists()
+    assert (tmp_path / "plot.png").read_text() == "png"
+    assert "insproc: info: " in capsys.readouterr().err
