@@ -28,8 +28,8 @@ specific force
     (:func:`check_specific_force`).
 angular rate at rest
     at rest a gyro triad measures the Earth rate, 7.29e-5 rad/s (Groves 2015 eq. 37), plus
-    its bias: over the log's stationary samples (the ``zupt.*`` detector with a 10 deg/s
-    rate threshold) the mean magnitude is within the Earth rate plus the bias the guard
+    its bias: over the stationary samples of the log's first 10 minutes (the ``zupt.*``
+    detector with a 10 deg/s rate threshold) the mean magnitude is within the Earth rate plus the bias the guard
     allows (``integrity.guard_bias_sigmas``, 15, times the 1-sigma bias of the grade or
     imu.errors, Groves 2015 Table 2).  A mean beyond that bound (and beyond ten Earth rates)
     that falls within it once divided by 180/pi (57.3) is a gyro in deg/s read as rad/s: a
@@ -121,8 +121,10 @@ DEFAULT_MIN_RATE_HZ = 20.0
 #: Angular-rate threshold of the rest detector of the gyro check [rad/s]: a gyro in deg/s
 #: read as rad/s at rest stays below it.
 _REST_GYRO_THRESHOLD = np.radians(10.0)
-#: Fewest stationary samples (in seconds) the rest test needs [s].
+#: Fewest stationary samples (in seconds) the rest test needs [s], searched for in this
+#: long a start of the log [s] (where a log's rest is; the whole of a 4 h log takes seconds).
 _MIN_REST_S = 2.0
+_REST_SEARCH_S = 600.0
 #: Radians per degree, the factor of a gyro in deg/s read as rad/s.
 _DEG = np.pi / 180.0
 
@@ -253,10 +255,12 @@ def check_angular_rate(imu: ImuData, config=None, *, spec=None, gnss=None,
     dt = float(imu.sample_interval)
     hint = "set imu.format units: {gyro: deg/s}"
     if spec is not None and np.any(np.asarray(spec.gyro_bias_sd, float) > 0):
-        rest = _rest_mask(imu, config, gnss) & ok
+        head = int(np.searchsorted(imu.time, float(imu.time[0]) + _REST_SEARCH_S))
+        head = max(head, 2)
+        rest = _rest_mask(imu.take(slice(0, head)), config, gnss) & ok[:head]
         if np.count_nonzero(rest) * dt >= _MIN_REST_S:
             sigmas = 15.0 if config is None else float(config["integrity.guard_bias_sigmas"])
-            rate = float(np.linalg.norm(np.mean(w_b[rest], axis=0)))
+            rate = float(np.linalg.norm(np.mean(w_b[:head][rest], axis=0)))
             bound = _gyro_rest_bound(spec, sigmas)
             if rate > max(bound, 10.0 * OMEGA_IE) and rate * _DEG <= bound:
                 raise DataError(
