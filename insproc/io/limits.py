@@ -7,11 +7,14 @@ check their file with :func:`check_file` and size their chunks with :func:`allow
 - A path is checked with ``os.stat`` before it is opened: a FIFO, a character or block
   device, a socket or a directory is refused in one line (a FIFO is never opened, so a pipe
   without a writer cannot block the process; ``-`` reads standard input, which may be a pipe).
-- Plain, gzip and zstd text (recognised by their magic bytes) is read as a stream of chunks.
-  The decompressed total is at most ``RATIO`` times the bytes the file takes on disk
-  (``st_blocks``, so that a sparse file counts with what it really holds) but never less
-  than ``FLOOR_BYTES`` and never more than the ceiling :func:`max_input_bytes` (config key
-  ``input.max_bytes``, environment variable ``INSPROC_INPUT_MAX_BYTES``).
+- Gzip and zstd text (recognised by their magic bytes) is decompressed as a stream of
+  chunks: at most ``RATIO`` times the bytes the file takes on disk (``st_blocks``, so that a
+  sparse file counts with what it really holds), never less than ``FLOOR_BYTES``.  Every
+  input gives at most the ceiling :func:`max_input_bytes` (config key ``input.max_bytes``,
+  environment variable ``INSPROC_INPUT_MAX_BYTES``).  A plain file is read in one read of
+  its size; one that takes less than 1/``RATIO`` of its size on disk (sparse, or a file
+  system without block counts) is read as a stream under the limits below, so that its
+  holes, NUL bytes without a newline, end at the line limit.
 - While reading: a line longer than ``MAX_LINE_BYTES`` (``/dev/zero`` on standard input,
   a binary file), a run of more than ``MAX_BLANK_BYTES`` of blank lines, or that many bytes
   of blank and comment lines before the first line of data, end the read with a refusal.
@@ -326,30 +329,44 @@ def _gather(pieces: Iterator[bytes], source: str, limit: int, stored: int | None
     return b"".join(out)
 
 
-def _read_opened(stream: BinaryIO, source: str, limit: int, stored: int | None,
-                 ceiling: int, size: int | None) -> bytes:
+def _read_opened(stream: BinaryIO, source: str, st: os.stat_result | None, ceiling: int
+                 ) -> bytes:
+    """The bytes of an opened input (``st``: its stat, None for a stream)."""
     first = stream.read(4)
     if isinstance(first, str):
         first = first.encode("utf-8", "surrogateescape")
+    if st is None:
+        stored, sparse = None, False
+    else:
+        stored = on_disk_bytes(st)
+        sparse = st.st_size > FLOOR_BYTES and RATIO * stored < st.st_size
+        if stored == 0 and first.strip(b"\x00"):
+            stored = st.st_size             # data but no block counts (FUSE): its size
+    limit = allowance(stored, ceiling)
     if first[:2] == _GZIP_MAGIC:
         return _gather(_gzip_chunks(first, stream, source), source, limit, stored, ceiling,
                        "decompressed data")
     if first[:4] == _ZSTD_MAGIC:
         return _gather(_zstd_chunks(first, stream, source), source, limit, stored, ceiling,
                        "decompressed data")
-    if size is None:
-        return _gather(_plain_chunks(first, stream), source, limit, stored, ceiling, "data")
+    if st is None:
+        return _gather(_plain_chunks(first, stream), source, ceiling, None, ceiling, "data")
+    if sparse:
+        # holes read as NUL bytes without a newline: the line limit ends the read
+        try:
+            return _gather(_plain_chunks(first, stream), source, ceiling, None, ceiling, "data")
+        except DataError as exc:
+            raise DataError(f"a sparse file ({st.st_size} bytes, {on_disk_bytes(st)} of them "
+                            f"on disk): {exc.message}", source,
+                            hint="a log written by a logger is not sparse") from None
     # a regular file: one read of the known size, no copies
-    if size > limit:
-        if stored is not None and RATIO * stored < size:
-            raise DataError(f"a sparse file: {size} bytes of which {stored} are on disk, more "
-                            f"than the limit of {limit} bytes for it", source,
-                            hint="a log written by a logger is not sparse; " + _HINT)
-        raise _refuse_total(source, limit, stored, ceiling)
+    size = st.st_size
+    if size > ceiling:
+        raise _refuse_total(source, ceiling, None, ceiling)
     stream.seek(0)
-    data = stream.read(limit + 1)
-    if len(data) > limit:
-        raise _refuse_total(source, limit, stored, ceiling)
+    data = stream.read(ceiling + 1)
+    if len(data) > ceiling:
+        raise _refuse_total(source, ceiling, None, ceiling)
     if len(data) > MAX_BLANK_BYTES and _DATA_LINE.search(data, 0, MAX_BLANK_BYTES) is None:
         raise DataError(f"no line of data in the first {MAX_BLANK_BYTES} bytes (only blank "
                         "or comment lines)", source, hint="a log holds rows of data")
@@ -388,24 +405,24 @@ def read_input(path: Any, max_bytes: int | None = None, what: str = "file", *,
             raise DataError("standard input is not available", source)
         stream = getattr(sys.stdin, "buffer", sys.stdin)
         try:
-            return source, _read_opened(stream, source, ceiling, None, ceiling, None)
+            return source, _read_opened(stream, source, None, ceiling)
         except OSError as exc:
             raise DataError(f"cannot read standard input: {exc.strerror or exc}",
                             source) from None
     source = str(path)
     st = check_file(path, what)
-    stored = on_disk_bytes(st)
-    limit = allowance(stored, ceiling)
     try:
         with open(path, "rb") as handle:
             if not text:
+                stored = on_disk_bytes(st)
+                limit = allowance(stored, ceiling)
                 if st.st_size > limit:
                     raise _refuse_total(source, limit, stored, ceiling)
                 data = handle.read(limit + 1)
                 if len(data) > limit:
                     raise _refuse_total(source, limit, stored, ceiling)
                 return source, data
-            return source, _read_opened(handle, source, limit, stored, ceiling, st.st_size)
+            return source, _read_opened(handle, source, st, ceiling)
     except PermissionError:
         raise DataError(f"permission denied reading {source!r}", source,
                         hint="check the file's permissions") from None

@@ -73,6 +73,16 @@ def test_sparse_file_is_refused_before_reading(folder):
     assert "sparse" in info.value.message and str(bombs.GIB2) in info.value.message
 
 
+def test_log_followed_by_a_hole_is_refused_at_the_hole(folder, imu_csv):
+    path = folder / "holed.csv"
+    path.write_bytes(imu_csv[0].read_bytes())
+    with open(path, "r+b") as fh:
+        fh.truncate(bombs.GIB2)
+    with pytest.raises(DataError) as info:
+        read_imu(path)
+    assert "sparse" in info.value.message and "line 2002 is longer than" in info.value.message
+
+
 @pytest.mark.parametrize("kind", ["fifo", "dev_zero", "directory"])
 def test_special_files_are_refused_without_opening(folder, kind):
     path = {"fifo": folder / "fifo.csv", "dev_zero": "/dev/zero", "directory": folder}[kind]
