@@ -80,7 +80,7 @@ integrity:
   protection_levels: true
   # integrity risk of the protection levels, per output epoch: the probability that the error at an epoch exceeds its protection level [-]
   risk: 0.001
-  # longest step forward of the IMU time stamps the run bridges with free inertial [s]; after a longer one (or a break of the time base that cannot be related) the run restarts from a new alignment, a segment (insproc.sensors.timebase)
+  # longest step forward of the IMU time stamps the run bridges with free inertial [s]; after a longer one (or a break of the time base that cannot be related) the run restarts from a new alignment, a segment (insproc.integrity.timebase)
   max_bridge: 60.0
   # the guard against suspect solutions (insproc.integrity.guard): a finished run whose own checks doubt it (most updates of an aiding type rejected, NIS far outside its band, biases far beyond the spec, forward and smoothed solutions apart) prints one line per finding and exits with status 1
   guard: true

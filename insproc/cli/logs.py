@@ -150,7 +150,7 @@ def read_logs(cfg, *, imu: bool = True, gnss: bool = True, mag: bool = True,
         out.gnss = _read_or_repair(r_gnss, "gnss", cfg.gnss, out.events, out.rows, **tb)
     if mag and cfg.mag.file is not None:
         out.mag = _read_or_repair(r_mag, "mag", cfg.mag, out.events, out.rows, **tb)
-    from insproc.sensors.timebase import settle
+    from insproc.integrity.timebase import settle
 
     logs, more = settle(tb["bases"], {"imu": out.imu, "gnss": out.gnss, "mag": out.mag},
                         max_bridge=tb["max_bridge"])

@@ -31,7 +31,7 @@ flagged
     the samples are kept and the span is marked (saturation, a jump, a fix-quality drop).
 unwrapped, shifted
     the time stamps were repaired (a tick counter's wrap; a clock reset continued,
-    insproc.sensors.timebase).
+    insproc.integrity.timebase).
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ time (every log)
     non-finite times; duplicated times and time going backwards (the samples that are not
     after every earlier one are excluded, the rest form the strictly increasing time base
     of the other checks; a step back that is a tick counter's wrap or a clock reset, as
-    :func:`insproc.sensors.timebase.repair_time` finds them, is named so); gaps longer than ``gap_factor`` x the nominal (median) interval;
+    :func:`insproc.integrity.timebase.repair_time` finds them, is named so); gaps longer than ``gap_factor`` x the nominal (median) interval;
     stretches whose median interval differs from the nominal one by more than
     ``rate_change_tolerance`` (a rate change); a jitter note when the 1st-99th percentile of
     the intervals strays more than ``jitter_tolerance`` from the nominal one.
@@ -77,6 +77,8 @@ from insproc.integrity.events import (
     counts_by_type,
     verdict,
 )
+from insproc.integrity.timebase import repair_time
+from insproc.integrity.timebase import runs_of as _runs
 from insproc.sensors.spec import ImuErrorSpec
 from insproc.units import DEG, G0
 
@@ -204,16 +206,6 @@ def _quiet(func):
     return wrapper
 
 
-def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """First and last index (inclusive) of each run of True in a 1-D boolean array."""
-    m = np.asarray(mask, dtype=bool)
-    if not m.any():
-        empty = np.empty(0, dtype=np.int64)
-        return empty, empty
-    d = np.diff(m.astype(np.int8), prepend=np.int8(0), append=np.int8(0))
-    return np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
-
-
 def _same(x: np.ndarray) -> np.ndarray:
     """``same[k]``: sample k + 1 equals sample k (to a few ulps; NaN never equals), (n - 1, ...)."""
     with np.errstate(invalid="ignore", over="ignore"):
@@ -280,8 +272,7 @@ class _TimeBase:
 
 
 def _time_breaks(t: np.ndarray) -> dict:
-    """Breaks of a time base (insproc.sensors.timebase.repair_time) by their first record."""
-    from insproc.sensors.timebase import repair_time
+    """Breaks of a time base (insproc.integrity.timebase.repair_time) by their first record."""
 
     return {b.index: b for b in repair_time(t).breaks if b.kind in ("wrap", "reset")}
 
@@ -296,7 +287,7 @@ def _break_cause(breaks: dict, first: int) -> str | None:
         return (f"here; it is a tick counter's wrap (modulus {b.modulus:.9g} s), which "
                 "insproc run unwraps")
     return ("here; it is a clock reset (a step back the log does not return from), which "
-            "insproc run continues across (insproc.sensors.timebase)")
+            "insproc run continues across (insproc.integrity.timebase)")
 
 
 @_quiet

@@ -42,6 +42,25 @@ def _key_lines(node: yaml.Node, prefix: str, out: dict[str, int]) -> None:
             _key_lines(item, path + ".", out)
 
 
+def _refuse_duplicates(node: yaml.Node, name: str, prefix: str = "") -> None:
+    """A key given twice in one mapping is refused at its second line (YAML itself keeps the
+    last silently: a section written twice would lose the first's keys)."""
+    if isinstance(node, yaml.MappingNode):
+        seen: dict[str, int] = {}
+        for k, v in node.value:
+            if isinstance(k, yaml.ScalarNode):
+                key = str(k.value)
+                if key in seen:
+                    raise ConfigError(f"key {prefix + key!r} is given twice (first at line "
+                                      f"{seen[key]}); YAML would keep only the last",
+                                      source=name, line=k.start_mark.line + 1)
+                seen[key] = k.start_mark.line + 1
+                _refuse_duplicates(v, name, prefix + key + ".")
+    elif isinstance(node, yaml.SequenceNode):
+        for item in node.value:
+            _refuse_duplicates(item, name, prefix)
+
+
 def line_of(key: str, key_lines: dict[str, int]) -> int | None:
     """The line of ``key`` or of its nearest enclosing key (``a.b[2].c`` -> ``a.b[2]`` -> ``a.b``)."""
     probe = key
@@ -70,8 +89,8 @@ def load_config_file(path: str | Path) -> tuple[dict[str, Any], dict[str, int]]:
     Raises
     ------
     ConfigError
-        File missing or unreadable, too large, not valid YAML, uses aliases or tags, or is not
-        a mapping; with the file name and line.
+        File missing or unreadable, too large, not valid YAML, uses aliases or tags, gives a
+        key twice in one mapping, or is not a mapping; with the file name and line.
     """
     p = Path(path)
     name = str(path)
@@ -132,6 +151,7 @@ def load_config_file(path: str | Path) -> tuple[dict[str, Any], dict[str, int]]:
         raise ConfigError("a config must be a mapping of sections (imu, gnss, init, ...)", source=name, line=1)
     lines: dict[str, int] = {}
     if node is not None:
+        _refuse_duplicates(node, name)
         _key_lines(node, "", lines)
     _check_values(data, name, lines)
     return data, lines

@@ -180,7 +180,7 @@ def run(
     """
     timings: dict[str, float] = {}
     t_start = _time.perf_counter()
-    if not _segment:                    # absurd time stamps out (insproc.sensors.timebase)
+    if not _segment:                    # absurd time stamps out (insproc.integrity.timebase)
         inputs = _time_outliers(config, inputs)
     given = (config, inputs)            # as called: an autotune round may repeat the run
     # units, gravity, Earth rate, GNSS sigmas and overlap: refused here; a slow IMU a finding
@@ -317,14 +317,14 @@ def run(
     return result
 
 
-#: Time-base events that are repairs, said one line each (insproc.sensors.timebase).
+#: Time-base events that are repairs, said one line each (insproc.integrity.timebase).
 TIME_BASE_REPAIRS = ("time_wrap", "clock_reset", "time_break")
 
 
 def _time_outliers(config: RunConfig, inputs: RunInputs) -> RunInputs:
     """The inputs without the records whose time stamps are absurd (far outside the rest of
-    their log; insproc.sensors.timebase.drop_time_outliers), each run of them an event."""
-    from insproc.sensors.timebase import drop_time_outliers
+    their log; insproc.integrity.timebase.drop_time_outliers), each run of them an event."""
+    from insproc.integrity.timebase import drop_time_outliers
 
     names = ("imu", "gnss", "mag", "odometry")
     logs, events = drop_time_outliers({k: getattr(inputs, k) for k in names},
@@ -337,8 +337,8 @@ def _time_outliers(config: RunConfig, inputs: RunInputs) -> RunInputs:
 def _segment_starts(config: RunConfig, imu: ImuData, events) -> list[int]:
     """IMU samples that start a new segment: after a step forward longer than
     ``integrity.max_bridge``, or at a break of the time base that cannot be related (a
-    ``time_break`` event of insproc.sensors.timebase)."""
-    from insproc.sensors.timebase import segment_starts
+    ``time_break`` event of insproc.integrity.timebase)."""
+    from insproc.integrity.timebase import segment_starts
 
     starts = set(int(k) for k in segment_starts(imu.time, float(config["integrity.max_bridge"])))
     for e in events:

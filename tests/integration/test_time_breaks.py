@@ -1,4 +1,4 @@
-"""Time stamps that are not monotonic, through `insproc run` (insproc.sensors.timebase and
+"""Time stamps that are not monotonic, through `insproc run` (insproc.integrity.timebase and
 the segments of insproc.pipeline.run).
 
 One simulated drive (a car, tactical IMU at 100 Hz, 10 Hz GNSS with velocities; 20 s at rest,

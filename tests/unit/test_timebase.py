@@ -1,4 +1,4 @@
-"""The time base of a log (insproc.sensors.timebase): wraps of tick counters unwrapped to
+"""The time base of a log (insproc.integrity.timebase): wraps of tick counters unwrapped to
 the stamps they stand for, resets continued, absurd stamps found, long gaps reported; a
 record out of order is not a break (the input checks exclude it)."""
 
@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from insproc.sensors.timebase import (MODULI, outlier_mask, reconcile, repair_time,
+from insproc.integrity.timebase import (MODULI, outlier_mask, reconcile, repair_time,
                                       segment_starts, unwrap)
 from insproc.timeseries import GnssData, ImuData
 
@@ -152,7 +152,7 @@ def test_moduli_are_powers_of_two_of_the_usual_ticks():
 
 
 def test_aiding_records_a_clock_jump_puts_beyond_the_imu_are_left_out():
-    from insproc.sensors.timebase import settle
+    from insproc.integrity.timebase import settle
 
     t_imu = 1000.0 + DT * np.arange(20000)           # 1000 .. 1200 s
     t_gnss = 1000.0 + np.arange(200.0)

@@ -138,7 +138,7 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     odometry_in = _odometry_input(cfg)
     if odometry_in.file is not None:        # a CSV replaces the odometry of a message log
         odometry = _read_or_repair(read_odometry, "odometry", odometry_in, read_events, rows, **tb)
-    from insproc.sensors.timebase import settle
+    from insproc.integrity.timebase import settle
 
     # clock resets decided across the logs; absurd time stamps: bad records, left out
     logs, more = settle(bases, {"imu": imu, "gnss": gnss, "mag": mag, "odometry": odometry},
@@ -343,7 +343,7 @@ def _read_or_repair(reader, name: str, section, events: list, rows: dict, bases=
     recorded as integrity events (io.rawcsv.repaired_*), with the line of their first record
     where the reader does not give one.  A log that cannot be repaired raises the strict
     reader's error.  ``rows[name]``: the lines of the records read (a CSV file's).  With
-    ``bases`` (a dict), a repaired log's time base first (insproc.sensors.timebase:
+    ``bases`` (a dict), a repaired log's time base first (insproc.integrity.timebase:
     ``bases[name]`` its TimeBase, None when its stamps needed nothing)."""
     from insproc.errors import DataError
     from insproc.io.mcap_input import is_mcap
@@ -363,7 +363,7 @@ def _read_or_repair(reader, name: str, section, events: list, rows: dict, bases=
                    "odometry": read_odometry_raw}[name](section.file, section.format)
             more: list = []
             if bases is not None:   # wraps unwrapped, resets continued, absurd stamps out
-                from insproc.sensors.timebase import repair_raw_time
+                from insproc.integrity.timebase import repair_raw_time
 
                 raw, bases[name], more = repair_raw_time(raw, name, max_bridge=max_bridge)
             data, found = repair(section.file, section.format, raw=raw)

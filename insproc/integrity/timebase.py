@@ -44,7 +44,7 @@ import numpy as np
 
 from insproc.integrity.events import IntegrityEvent
 
-__all__ = ["MODULI", "MAX_OUTLIER_RUN", "TimeBreak", "TimeBase", "repair_time", "unwrap",
+__all__ = ["runs_of", "MODULI", "MAX_OUTLIER_RUN", "TimeBreak", "TimeBase", "repair_time", "unwrap",
            "shift_after", "reconcile", "outlier_mask", "segment_starts", "repair_raw_time",
            "drop_time_outliers", "drop_beyond_imu", "settle", "base_events"]
 
@@ -108,6 +108,16 @@ class TimeBase:
         """True when a stamp was changed or a record excluded."""
         return bool(self.excluded.any()) or any(b.kind in ("wrap", "reset") for b in self.breaks)
 
+
+
+def runs_of(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First and last index (inclusive) of each run of True in a 1-D boolean array."""
+    m = np.asarray(mask, dtype=bool)
+    if not m.any():
+        empty = np.empty(0, dtype=np.int64)
+        return empty, empty
+    d = np.diff(m.astype(np.int8), prepend=np.int8(0), append=np.int8(0))
+    return np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
 
 def _nominal(t: np.ndarray) -> float:
     d = np.diff(t)
@@ -318,10 +328,8 @@ def base_events(base: TimeBase, sensor: str, source: str | None = None) -> list:
                               f"the time stamps step back by {-b.step:.9g} s after "
                               f"t={b.t_before:.6f} s: a tick counter's wrap (modulus "
                               f"{b.modulus:.9g} s); unwrapped", 1))
-    from insproc.integrity.inputs import _runs
-
     raw = np.asarray(base.time)
-    for s, e in zip(*_runs(base.excluded)):
+    for s, e in zip(*runs_of(base.excluded)):
         count = int(e - s + 1)
         bad = ", ".join(f"{v:.6g}" for v in raw[s:e + 1])
         out.append(_event(sensor, None, None, "time_outlier", "error", "excluded",
