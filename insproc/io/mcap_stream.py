@@ -343,10 +343,24 @@ def iter_batches(
                 raise DataError(f"record at byte {offset} claims {n} bytes (corrupt)", source)
             if op == OP_FOOTER or op == OP_DATA_END:
                 break
-            if offset + 9 + n > max(file_size, os.fstat(fh.fileno()).st_size):
+            if offset + 9 + n > file_size and \
+                    offset + 9 + n > (file_size := os.fstat(fh.fileno()).st_size):
                 raise DataError(f"file is truncated at byte {file_size} (a record of {n} bytes "
                                 f"starts at byte {offset})", source,
                                 hint="the records before it can be rescued with `mcap recover`")
+            wanted_op = op in (OP_CHUNK, OP_MESSAGE, OP_SCHEMA, OP_CHANNEL) or (
+                op == OP_MESSAGE_INDEX and lost is not None)
+            if not wanted_op:               # attachments, metadata, indexes: skipped unread
+                fh.seek(n, os.SEEK_CUR)
+                offset += 9 + n
+                lost = None
+                continue
+            if n > MAX_CHUNK_BYTES + (1 << 16):
+                what = "chunk" if op == OP_CHUNK else "record"
+                raise DataError(f"the {what} at byte {offset} holds {n} bytes, more than the "
+                                f"{MAX_CHUNK_BYTES} insproc reads in one", source,
+                                hint="is it a compression bomb? split the log into smaller "
+                                     "chunks (mcap convert, ros2 bag convert)")
             body = fh.read(n)
             if len(body) < n:
                 raise DataError(f"file is truncated at byte {offset + 9 + len(body)} "

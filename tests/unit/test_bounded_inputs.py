@@ -238,3 +238,13 @@ def test_ros1_chunks_inflate_to_a_bounded_size(folder, mcaps, monkeypatch):
         with pytest.raises(DataError, match="inflates to more than 4096 bytes"):
             read_rosbag(bag)
         monkeypatch.undo()
+
+
+def test_mcap_record_larger_than_a_chunk_is_refused_unread(folder, monkeypatch):
+    import insproc.io.mcap_stream as mcap_stream
+
+    path = bombs.mcap_with_chunk(folder / "big_chunk.mcap", "", bytes(200_000), 200_000)
+    monkeypatch.setattr(mcap_stream, "MAX_CHUNK_BYTES", 1000)
+    with pytest.raises(DataError) as info:
+        read_mcap(path)
+    assert "the chunk at byte 115 holds" in info.value.message
