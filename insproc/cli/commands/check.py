@@ -1,4 +1,5 @@
-"""``insproc check``: the input checks alone, as a table or JSON; exit 0 clean, 1 findings."""
+"""``insproc check``: the run's physical and input checks alone, on the logs read as the run
+reads them, as a table or JSON; exit 0 clean, 1 findings, 2 what the run refuses."""
 
 from __future__ import annotations
 
@@ -26,11 +27,16 @@ def check_command(ctx: click.Context, config: str | None, as_json: bool, all_eve
     Reports values beyond the IMU's range or at its limit, stuck channels, null output,
     repeated records, NaN, time-stamp gaps, duplicates, time going backwards, rate changes,
     GNSS jumps and outliers, fix-quality drops, magnetometer field magnitudes beyond the
-    World Magnetic Model's, and incomplete or malformed lines.  CONFIG and the options are
-    those of `insproc run` (CONFIG may be the log itself: a CSV IMU log, MCAP, ROS bag).  What a run would
-    leave out or bridge is also said on stderr as the run says it (one line per kind, with
-    the file and line).  Exit status: 0 clean (at most notes), 1 warnings or errors found,
-    2 unusable input.
+    World Magnetic Model's, incomplete or malformed lines, and an IMU slower than its
+    platform needs.  CONFIG and the options are those of `insproc run` (CONFIG may be the
+    log itself: a CSV IMU log, MCAP, ROS bag); the logs are read as the run reads them
+    (RTKLIB .pos, NMEA, MCAP, bags, CSV with a column map).  What a run would leave out or
+    bridge is also said on stderr as the run says it (one line per kind, with the file and
+    line).  What the run refuses is refused here in the same line: the config's checks
+    (`insproc config validate`), unreadable logs, and physically impossible ones (an
+    accelerometer that is not gravity in m/s^2, a gyro in deg/s, time not in seconds, fewer
+    than two IMU samples, bad GNSS sigmas, GNSS off the IMU's span).  Exit status: 0 clean
+    (at most notes), 1 warnings or errors found, 2 unusable input.
     """
     from insproc.cli.common import finding_line, load_run_config, readdress_key
     from insproc.cli.logs import log_argument
