@@ -836,18 +836,12 @@ XFAILS: dict[str, dict[str, str]] = {
                             "at rest) instead of imu.csv (insproc/pipeline/align.py)",
                      "check": "check exits 0 on a two-row IMU log that run refuses"},
 
-    "mcap-empty-imu-channel": {
-        "inspect": "traceback: AttributeError 'NoneType' object has no attribute 'time' "
-                   "(insproc/cli/commands/inspect.py inspect_command)"},
     "output-is-a-file": {"run": "click's usage error (3 lines: Usage, Try, Error) instead of "
                                 "one 'insproc: error:' line (insproc/cli/commands/run.py -o "
                                 "click.Path(file_okay=False))"},
     "output-is-the-input-folder": {"run": "-o onto the folder of the inputs with --overwrite "
                                           "runs (exit 0) instead of refusing inputs inside the "
                                           "output folder"},
-    "config-duplicate-keys": {
-        "run": "a duplicated section 'imu' is accepted (the last wins, yaml.safe_load) instead "
-               "of refused at config.yaml:3 (insproc/io/configfile.py)"},
     "batch-missing-log": {
         "batch": "batch exits 0 with no 'insproc: warning:' line when a log of the manifest "
                  "fails, and names a hidden staging file (.b.<token>.staging/.config.yaml:3) "

@@ -60,6 +60,11 @@ def inspect_command(log: str, gnss_file: str | None, rate_hz: float | None,
     convention = None
     if mcap:
         imu, mcap_gnss, info = sniff.read_mcap_imu(log)
+        if imu is None or len(imu) < 2:
+            raise DataError("no IMU messages to inspect (sensor_msgs/Imu)" if imu is None else
+                            f"{len(imu)} IMU message(s): too few to inspect", source=log,
+                            hint="record the IMU topic (sensor_msgs/Imu) with the log"
+                            if imu is None else "record a longer log")
         convention = sniff.message_convention(info)
         if gnss_data is None and mcap_gnss is not None:
             gnss_data = mcap_gnss
