@@ -317,12 +317,15 @@ def check_sample_rate(imu: ImuData, platform: str | None = None) -> list[Integri
     if rate >= need * 0.99:
         return []
     what = f"a {platform}" if platform else "any platform (none given: platform)"
+    fix = "set platform, or give a faster IMU log"
+    if rate * 1e3 >= need and rate <= 1.0 / 0.5:       # a 1 kHz IMU with its time in ms
+        fix += "; or a time column in ms read as s: imu.format units: {time: ms}"
     return [IntegrityEvent(
         sensor="imu", channel="time", t_start=float(imu.time[0]), t_end=float(imu.time[-1]),
         type="sample_rate", severity="error", action="flagged", samples=len(imu),
         detail=(f"the IMU samples at {rate:.3g} Hz, below the {need:g} Hz the strapdown of "
                 f"{what} needs (Groves: 50-200 Hz for a vehicle): the trajectory between GNSS "
-                f"fixes is suspect (set platform, or give a faster IMU log)"))]
+                f"fixes is suspect ({fix})"))]
 
 
 def _bad_sigmas(s: np.ndarray, largest: float) -> np.ndarray:
