@@ -51,6 +51,41 @@ def _on_sigterm(signum, _frame) -> None:
     raise Terminated()
 
 
+#: Set while a command runs in this process: its forked children leave the interrupts to it.
+_in_command = False
+_fork_hook_registered = False
+
+
+def _after_fork_in_child() -> None:
+    """A child forked by a command (the report's figures): Ctrl-C and SIGTERM are for the
+    command, which discards the child's work; the child dies with it."""
+    if not _in_command:
+        return
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    from insproc.pipeline.lifetime import die_with_parent
+
+    die_with_parent()
+
+
+def _unraisable(hook):
+    """An interrupt that landed in a callback Python cannot raise from (a weakref's, a
+    ``__del__``) is sent again a moment later, so it is not lost nor shown as a traceback."""
+    def handle(unraisable) -> None:
+        exc = unraisable.exc_value
+        if isinstance(exc, KeyboardInterrupt):
+            import os
+            import threading
+
+            sig = signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT
+            if sig == signal.SIGTERM:
+                handle_sigterm()
+            threading.Timer(0.01, os.kill, (os.getpid(), sig)).start()
+            return
+        hook(unraisable)
+    return handle
+
+
 def handle_sigterm():
     """SIGTERM raises :class:`Terminated` in the main thread; returns the handler it
     replaced (None elsewhere: only the main thread can set one)."""
@@ -91,7 +126,16 @@ class InsprocGroup(click.Group):
         return getattr(module, attr)
 
     def invoke(self, ctx: click.Context):
+        import os
+
+        global _in_command, _fork_hook_registered
         previous = handle_sigterm()
+        previous_hook = sys.unraisablehook
+        sys.unraisablehook = _unraisable(previous_hook)
+        if not _fork_hook_registered and hasattr(os, "register_at_fork"):
+            os.register_at_fork(after_in_child=_after_fork_in_child)
+            _fork_hook_registered = True
+        _in_command = True
         try:
             return super().invoke(ctx)
         except InsprocError as exc:
@@ -108,6 +152,8 @@ class InsprocGroup(click.Group):
             click.echo("insproc: interrupted", err=True)
             ctx.exit(130)
         finally:
+            _in_command = False
+            sys.unraisablehook = previous_hook
             if previous is not None:
                 signal.signal(signal.SIGTERM, previous)
 
