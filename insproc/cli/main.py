@@ -95,6 +95,10 @@ def handle_sigterm():
         return None
 
 
+if sys.argv and sys.argv[0].rsplit("/", 1)[-1] == "insproc":     # the console script:
+    handle_sigterm()            # from its first moments, not only once a command runs
+
+
 def _show_versions(ctx: click.Context, _param: click.Parameter, value: bool) -> None:
     if not value or ctx.resilient_parsing:
         return
@@ -154,8 +158,8 @@ class InsprocGroup(click.Group):
         finally:
             _in_command = False
             sys.unraisablehook = previous_hook
-            if previous is not None:
-                signal.signal(signal.SIGTERM, previous)
+            if previous is not None:    # after the command: the default (exit 143, no clean-up due)
+                signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is _on_sigterm else previous)
 
 
 @click.group(cls=InsprocGroup, context_settings={"help_option_names": ["-h", "--help"]})
