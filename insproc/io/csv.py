@@ -1026,6 +1026,10 @@ def load_engine() -> None:
     import polars  # noqa: F401
 
 
+#: Trajectory rows formatted at a time by :func:`write_trajectory` (bounded memory).
+WRITE_ROWS = 2**15
+
+
 def write_trajectory(traj, path: str | os.PathLike[str]) -> None:
     """Write a trajectory in the canonical layout.
 
@@ -1043,15 +1047,21 @@ def write_trajectory(traj, path: str | os.PathLike[str]) -> None:
     import polars as pl
 
     pieces = traj.chunks() if hasattr(traj, "chunks") else [traj]
+    first = True
     with atomic_write(path, "wb") as handle:
-        for k, piece in enumerate(pieces):
-            frame = pl.DataFrame({name: pl.Series(name, _column_values(col))
-                                  for name, col in _trajectory_columns(piece).items()})
-            try:
-                frame.write_csv(handle, include_header=k == 0, line_terminator="\n")
-            except OSError as exc:
-                raise DataError(f"cannot write {_source_name(path)!r}: {exc.strerror or exc}",
-                                _source_name(path)) from None
+        for piece in pieces:
+            for a in range(0, max(len(piece), 1), WRITE_ROWS):    # rows formatted at a time
+                part = piece if len(piece) <= WRITE_ROWS else \
+                    piece.take(slice(a, a + WRITE_ROWS))
+                frame = pl.DataFrame({name: pl.Series(name, _column_values(col))
+                                      for name, col in _trajectory_columns(part).items()})
+                try:
+                    frame.write_csv(handle, include_header=first, line_terminator="\n")
+                except OSError as exc:
+                    raise DataError(f"cannot write {_source_name(path)!r}: {exc.strerror or exc}",
+                                    _source_name(path)) from None
+                first = False
+                del frame
 
 
 def _column_values(col) -> np.ndarray:

@@ -142,3 +142,20 @@ def test_protection_summary_in_pieces(run_result, monkeypatch):
     monkeypatch.setattr(P, "PROTECTION_SUMMARY_STEP", 97)
     assert P.protection_summary(inputs, res.epochs, t, smoothed=True) == whole
     assert whole["epochs"] == t.size and 0.0 < whole["hpl_m"]["median"] < whole["hpl_m"]["max"]
+
+
+def test_trajectory_csv_in_pieces_is_the_whole(run_result, tmp_path, monkeypatch):
+    """write_trajectory of the pieces, formatted a few rows at a time, writes the bytes of the
+    whole trajectory written at once."""
+    import insproc.io.csv as C
+
+    res, _ = run_result
+    whole = Trajectory.concatenate(list(res.trajectory.chunks()))
+    C.write_trajectory(whole, tmp_path / "whole.csv")
+    monkeypatch.setattr(C, "WRITE_ROWS", 333)
+    C.write_trajectory(res.trajectory, tmp_path / "pieces.csv")
+    data = (tmp_path / "pieces.csv").read_bytes()
+    assert data == (tmp_path / "whole.csv").read_bytes()
+    assert data.count(b"\n") == len(whole) + 1 and data.startswith(b"time,lat,lon,")
+    C.write_trajectory(whole.take(slice(0, 0)), tmp_path / "empty.csv")
+    assert (tmp_path / "empty.csv").read_bytes().startswith(b"time,lat,lon,")

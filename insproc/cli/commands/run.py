@@ -219,7 +219,10 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
         with ThreadPoolExecutor(max_workers=1) as pool:
             t2 = time.perf_counter()
             _release_freed_memory()     # the report's child starts from these pages
-            child = _ForkedCall(_report, result, gnss, truth, cfg, plots) if plots else None
+            # (with a reference also without figures: the comparison's arrays stay apart
+            # from the CSV writer's pieces)
+            child = _ForkedCall(_report, result, gnss, truth, cfg, plots) \
+                if plots or truth is not None else None
             writing = pool.submit(_write_tables, tables, staged, write_trajectory, write_table)
             report = child.result() if child is not None else None
             if report is None:
