@@ -257,7 +257,8 @@ def check_angular_rate(imu: ImuData, config=None, *, spec=None, gnss=None,
     if spec is not None and np.any(np.asarray(spec.gyro_bias_sd, float) > 0):
         head = int(np.searchsorted(imu.time, float(imu.time[0]) + _REST_SEARCH_S))
         head = max(head, 2)
-        rest = _rest_mask(imu.take(slice(0, head)), config, gnss) & ok[:head]
+        with np.errstate(over="ignore", invalid="ignore"):     # a 1e308 cell: not at rest
+            rest = _rest_mask(imu.take(slice(0, head)), config, gnss) & ok[:head]
         if np.count_nonzero(rest) * dt >= _MIN_REST_S:
             sigmas = 15.0 if config is None else float(config["integrity.guard_bias_sigmas"])
             rate = float(np.linalg.norm(np.mean(w_b[:head][rest], axis=0)))
@@ -445,9 +446,10 @@ def check_physical(config, imu: ImuData | None, gnss=None, *, rows: dict | None 
             check_gnss_sigmas(gnss, lines=_lines_of(rows, "gnss"))
         return []
     imu = check_imu_samples(imu, file=file, topic=topic, start=start, end=end)
-    check_time_units(imu)
-    check_specific_force(imu)
-    check_angular_rate(imu, config, spec=spec, gnss=gnss, platform=platform)
+    with np.errstate(over="ignore", invalid="ignore"):    # a 1e308 value is the checks' own
+        check_time_units(imu)
+        check_specific_force(imu)
+        check_angular_rate(imu, config, spec=spec, gnss=gnss, platform=platform)
     if gnss is not None:
         check_gnss_sigmas(gnss, lines=_lines_of(rows, "gnss"))
         search = config["imu.time_offset_search"] if config is not None and \
