@@ -197,6 +197,12 @@ class InputCheckThresholds:
 # helpers
 
 
+#: Heights an antenna can report [m]: the Dead Sea shore to beyond any aircraft or balloon.
+H_MIN, H_MAX = -1.0e4, 1.0e5
+#: Largest field a magnetometer reads [T]: consumer parts saturate at 1-5 mT (10-50 gauss).
+MAG_MAX_T = 1.0e-2
+
+
 def _quiet(func):
     """Run ``func`` with NumPy's floating-point warnings off (logs may hold any number)."""
     @functools.wraps(func)
@@ -934,6 +940,18 @@ def _gnss(time, L_a, lambda_a, h_a, v_ea_n, sigma_r_n, sigma_v_n, num_sats, fix,
                              "excluded", f"latitude {float(pk[s, 0]) / DEG:.6g} deg is outside "
                              "[-90, 90] deg (latitude and longitude swapped, or a wrong unit?)",
                              e - s + 1))
+    with np.errstate(invalid="ignore"):       # values no antenna on Earth can report
+        lon_out = (np.abs(pk[:, 1]) > 2.0 * math.pi) & ~beyond
+        h_out = ((pk[:, 2] < H_MIN) | (pk[:, 2] > H_MAX)) & ~beyond & ~lon_out
+    for mask, channel, what in ((lon_out, "lon", "longitude {:.6g} deg is outside [-360, 360] deg"),
+                                (h_out, "height", "height {:.6g} m is outside "
+                                 f"[{H_MIN:g}, {H_MAX:g}] m")):
+        for s, e in zip(*_runs(mask)):
+            value = float(pk[s, 1]) / DEG if channel == "lon" else float(pk[s, 2])
+            events.append(_event(sensor, channel, float(tk[s]), float(tk[e]), "out_of_range",
+                                 "error", "excluded", what.format(value) + " (a damaged "
+                                 "record or a wrong unit)", e - s + 1))
+    beyond = beyond | lon_out | h_out
     usable = np.all(np.isfinite(pk), axis=1) & ~beyond
     sr = _sigmas(sigma_r_n, n, default_sigma_r_n, sigma_scale)[keep]
     sv = _sigmas(sigma_v_n, n, default_sigma_v_n, sigma_scale)[keep]
@@ -997,7 +1015,7 @@ def check_gnss(time: np.ndarray, L_a: np.ndarray, lambda_a: np.ndarray, h_a: np.
 
 
 @_quiet
-def _mag(time, m_b, intensity_T, hard_iron_b, soft_iron, th, sensor):
+def _mag(time, m_b, intensity_T, hard_iron_b, soft_iron, th, sensor, direction_only=False):
     t = np.asarray(time, dtype=np.float64).ravel()
     n = t.size
     m = _as_2d(m_b, n, "m_b")
@@ -1010,6 +1028,18 @@ def _mag(time, m_b, intensity_T, hard_iron_b, soft_iron, th, sensor):
         events += stuck
         events += _repeated_records(tk, mk, sensor, th, base.nominal,
                                     [(e.t_start, e.t_end) for e in stuck])
+    limit = 10.0 if direction_only else MAG_MAX_T           # unit vectors have no unit
+    with np.errstate(invalid="ignore", over="ignore"):
+        huge = np.linalg.norm(mk, axis=1) > limit
+    for s, e in zip(*_runs(huge)):
+        size = float(np.linalg.norm(mk[s]))
+        events.append(_event(
+            sensor, "field", float(tk[s]), float(tk[e]), "out_of_range", "error", "excluded",
+            (f"sample of length {size:.3g} on {e - s + 1} sample(s) of unit vectors"
+             if direction_only else
+             f"field magnitude {size:.3g} T on {e - s + 1} sample(s), beyond any "
+             f"magnetometer's range ({MAG_MAX_T:g} T; the Earth's field is about 5e-05 T)")
+            + ": a damaged record or a wrong unit", e - s + 1))
     if intensity_T is not None and tk.size:
         b = np.zeros(3) if hard_iron_b is None else np.asarray(hard_iron_b, dtype=float)
         S = np.zeros((3, 3)) if soft_iron is None else np.asarray(soft_iron, dtype=float)
@@ -1020,7 +1050,7 @@ def _mag(time, m_b, intensity_T, hard_iron_b, soft_iron, th, sensor):
                               source="mag.soft_iron") from None
         with np.errstate(invalid="ignore"):
             ratio = np.linalg.norm(m_cal, axis=1) / float(intensity_T) - 1.0
-            bad = np.abs(ratio) > th.mag_intensity_tolerance
+            bad = (np.abs(ratio) > th.mag_intensity_tolerance) & ~huge     # said above
         for s, e in zip(*_runs(bad)):
             worst = float(ratio[s + int(np.nanargmax(np.abs(ratio[s:e + 1])))])
             events.append(_event(
@@ -1233,7 +1263,8 @@ def check_inputs(
                 intensity = model.intensity
                 note = model.describe() + ("" if decimal_year is not None else
                                            " (no date given: the model's epoch is used)")
-        ev, summary = _mag(mag.time, mag.m_b, intensity, mag_hard_iron_b, mag_soft_iron, th, "mag")
+        ev, summary = _mag(mag.time, mag.m_b, intensity, mag_hard_iron_b, mag_soft_iron, th, "mag",
+                           direction_only=bool(getattr(mag, "direction_only", False)))
         summary["frame"] = getattr(mag, "frame", "body FRD")
         summary["source"] = _optional(mag, "source")
         summary["model"] = note

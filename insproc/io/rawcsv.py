@@ -413,7 +413,7 @@ def _read(path: Any, column_map: Any, key: str, allowed: tuple[str, ...], what: 
         elif edge in dropped:
             events.append(IntegrityEvent(
                 sensor=sensor, channel="line", t_start=at, t_end=at, type="incomplete_line",
-                severity="warning", action="excluded",
+                severity="error", action="excluded",
                 detail=f"the {edge.where} line (line {edge.line.line}) looks cut short: "
                        f"{'; '.join(edge.problems)}; it is left out (set {option}: 1)",
                 samples=1, line=edge.line.line))

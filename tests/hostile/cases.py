@@ -818,17 +818,9 @@ _CHECK_WARNS = "check exits 1 on it where run exits 0"
 _SILENT = "run exits 0 with nothing on stderr although {}"
 
 XFAILS: dict[str, dict[str, str]] = {
-    **{cid: {"run": _WARN_EXIT_0, "check": _CHECK_WARNS} for cid in (
-        "imu-truncated-last-line", "gnss-truncated-last-line", "mag-truncated-last-line",
-        "gnss-1e308-cell", "mag-1e308-cell")},
     "mag-outside-imu-span": {"run": _SILENT.format("no magnetometer record overlaps the IMU")},
     "imu-constant-values": {"run": _SILENT.format("every IMU record is identical (a stuck "
                                                   "sensor) while GNSS shows 5 m/s")},
-    "imu-1e308-cell": {
-        "run": "RuntimeWarning 'invalid value encountered in subtract' (an error under the "
-               "project's filterwarnings; a stray stderr line otherwise) in "
-               "insproc/estimation/detectors.py _moving_sum on a 1e308 gyro cell",
-        "check": "the same RuntimeWarning in insproc/estimation/detectors.py _moving_sum"},
     "gnss-unsorted": {"run": "the refusal names init.position, not gnss.csv, after the "
                              "shuffled fixes were left out as backward",
                       "check": "check exits 1 where run refuses (no fix left near the start)"},
