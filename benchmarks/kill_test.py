@@ -7,7 +7,9 @@ Invariants (the acceptance of "whole-or-nothing results" and "signals")
   there and every output it names matching its SHA-256 (insproc.io.outputs.manifest_problems)
   -- or nothing visible; a complete set is the old one (run.json unchanged) or the new one;
 - SIGINT and SIGTERM: exit 130 and 143 (0 or 1 when the command had finished), one last line
-  ``insproc: interrupted`` / ``insproc: terminated``, no traceback, no hidden left-over;
+  ``insproc: interrupted`` / ``insproc: terminated``, no traceback, no hidden left-over; a
+  signal in the interpreter's own start-up (before insproc's first line runs, about 0.2 s)
+  gets Python's default behaviour and is counted apart;
 - SIGKILL: left-overs allowed, and removed by the next command into the folder (checked by a
   complete run at the end);
 - no process the command started (batch workers, their children) survives it.
@@ -42,7 +44,10 @@ sys.path.insert(0, str(REPO))
 
 from insproc.io.outputs import manifest_problems  # noqa: E402
 
-INSPROC = [sys.executable, "-c", "from insproc.cli.main import cli; cli(prog_name='insproc')"]
+# the console script, as users start it (its signal handlers are set from its first moments)
+_SCRIPT = Path(sys.executable).parent / "insproc"
+INSPROC = [str(_SCRIPT)] if _SCRIPT.is_file() else \
+    [sys.executable, "-c", "from insproc.cli.main import cli; cli(prog_name='insproc')"]
 ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 SCENARIO = """\
 name: kill-test-car
@@ -132,10 +137,25 @@ def check_one(kind: str, name: str, rc: int, err: str, procs, folders: list[Path
     sig, code, line = SIGNALS[name]
     out = {"rc": rc, "states": [], "problems": []}
     finished = rc in (0, 1)
+    # died of the signal itself (the shell's status 128 + N) where there is nothing to clean
+    # up: before the command began (Python's start-up) or after it ended
+    out["default_death"] = rc == -int(sig) and sig != signal.SIGKILL
+    # in Python's own start-up, before insproc's first line ran (the site module, the
+    # script's import line): Python's default behaviour, nothing written yet
+    out["startup"] = sig != signal.SIGKILL and rc in (-int(sig), 1) and (
+        not err.strip() or "init_import_site" in err or
+        ('bin/insproc", line' in err and "insproc/cli/main.py" not in err))
+    if out["default_death"] or out["startup"]:
+        finished = True
+    if "Traceback" in err and not out["startup"]:
+        out["stderr"] = err[-1500:]
     if rc != code and not finished:
         out["problems"].append(f"exit {rc}, expected {code}")
-    if "Traceback" in err:
-        out["problems"].append("traceback on stderr")
+    if "Traceback" in err and not out["startup"]:
+        if sig == signal.SIGKILL:   # not the batch's: a worker that lost its parent in start-up
+            out["worker_traceback"] = True
+        else:
+            out["problems"].append("traceback on stderr")
     if line is not None and not finished:
         last = err.strip().splitlines()[-1] if err.strip() else ""
         if last != line:
@@ -220,11 +240,20 @@ def main(argv=None) -> int:
             problems = []
             exits: Counter = Counter()
             leftovers = 0
+            stderr_samples: list[str] = []
             for k in range(args.kills):
                 delay = rng.uniform(0.0, 1.1 * timing[kind])
                 rc, err, procs = kill_at(make(k + 1), work, delay, sig)
                 got = check_one(kind, name, rc, err, procs, folders, before)
                 exits[str(rc)] += 1
+                if got["startup"]:
+                    tally["signalled in Python's start-up"] += 1
+                elif got["default_death"]:
+                    tally["died of the signal outside the command"] += 1
+                if got.get("worker_traceback"):
+                    tally["a worker's start-up traceback after the batch died"] += 1
+                if "stderr" in got:
+                    stderr_samples.append(got["stderr"])
                 tally.update(got["states"])
                 leftovers += got["leftovers"] > 0
                 problems += [f"kill {k} at {delay:.2f} s: {p}" for p in got["problems"]]
@@ -239,7 +268,8 @@ def main(argv=None) -> int:
             ok &= not problems
             results["cases"][f"{kind} {name}"] = {"exits": dict(exits), "states": dict(tally),
                                                   "kills_with_leftovers": leftovers,
-                                                  "problems": problems}
+                                                  "problems": problems,
+                                                  "tracebacks": stderr_samples[:3]}
             states = ", ".join(f"{v} {k}" for k, v in sorted(tally.items()))
             print(f"{kind:5s} {name:7s}: {args.kills} kills; exits {dict(exits)}; folders: {states}; "
                   f"left-overs after {leftovers} kills, none after the next {kind}: "

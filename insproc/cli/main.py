@@ -18,7 +18,41 @@ import logging
 import signal
 import sys
 
-import click
+
+def _outside_command(signum, _frame) -> None:
+    """SIGINT or SIGTERM before a command began or after it ended: nothing to clean up."""
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    interrupted = signum == signal.SIGINT
+    os.write(2, b"insproc: interrupted\n" if interrupted else b"insproc: terminated\n")
+    os._exit(130 if interrupted else 143)
+
+
+def _console_script_signals() -> None:
+    """The console script says and exits on SIGINT and SIGTERM from its first moments (an
+    ignored SIGINT, as in a background job, stays ignored)."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(sig) is not signal.SIG_IGN:
+            signal.signal(sig, _outside_command)
+
+
+def _is_console_script() -> bool:
+    """The ``insproc`` script's own process (not a worker it spawned: those get its argv)."""
+    mp = sys.modules.get("multiprocessing")
+    child = "__mp_main__" in sys.modules or (mp is not None and mp.parent_process() is not None)
+    return bool(sys.argv) and sys.argv[0].rsplit("/", 1)[-1] == "insproc" and not child
+
+
+if _is_console_script():
+    _console_script_signals()
+
+
+import click  # after the handlers: a Ctrl-C while click loads is said too
 
 from insproc import __version__
 from insproc.errors import InsprocError
@@ -95,10 +129,6 @@ def handle_sigterm():
         return None
 
 
-if sys.argv and sys.argv[0].rsplit("/", 1)[-1] == "insproc":     # the console script:
-    handle_sigterm()            # from its first moments, not only once a command runs
-
-
 def _show_versions(ctx: click.Context, _param: click.Parameter, value: bool) -> None:
     if not value or ctx.resilient_parsing:
         return
@@ -134,6 +164,9 @@ class InsprocGroup(click.Group):
 
         global _in_command, _fork_hook_registered
         previous = handle_sigterm()
+        previous_int = signal.getsignal(signal.SIGINT)
+        if previous_int is _outside_command:        # Ctrl-C raises KeyboardInterrupt now
+            signal.signal(signal.SIGINT, signal.default_int_handler)
         previous_hook = sys.unraisablehook
         sys.unraisablehook = _unraisable(previous_hook)
         if not _fork_hook_registered and hasattr(os, "register_at_fork"):
@@ -158,8 +191,10 @@ class InsprocGroup(click.Group):
         finally:
             _in_command = False
             sys.unraisablehook = previous_hook
-            if previous is not None:    # after the command: the default (exit 143, no clean-up due)
-                signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is _on_sigterm else previous)
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
+            if previous_int is _outside_command:
+                signal.signal(signal.SIGINT, previous_int)
 
 
 @click.group(cls=InsprocGroup, context_settings={"help_option_names": ["-h", "--help"]})

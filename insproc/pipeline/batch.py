@@ -600,6 +600,26 @@ def _init_process(started, parent: int | None = None) -> None:
     init_worker()
 
 
+class _sigint_ignored:
+    """SIGINT ignored while worker processes are spawned (they inherit it; their own start-up
+    would print a traceback); the main thread only."""
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        self.previous = None
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import signal
+
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+
+
 #: Seconds a worker has to end after SIGTERM before it is killed.
 STOP_GRACE_S = 5.0
 
@@ -638,9 +658,11 @@ def _pool_round(fn, jobs, workers, on_result, on_failure) -> tuple[list, list]:
 
     context = multiprocessing.get_context("spawn")
     started_q = context.SimpleQueue()
-    pool = cf.ProcessPoolExecutor(max_workers=max(1, min(workers, len(jobs))), mp_context=context,
-                                  initializer=_init_process, initargs=(started_q, os.getpid()))
-    futures = {pool.submit(_tracked, fn, k, job): k for k, job in enumerate(jobs)}
+    with _sigint_ignored():     # the workers start with Ctrl-C ignored (a terminal's reaches them)
+        pool = cf.ProcessPoolExecutor(max_workers=max(1, min(workers, len(jobs))),
+                                      mp_context=context, initializer=_init_process,
+                                      initargs=(started_q, os.getpid()))
+        futures = {pool.submit(_tracked, fn, k, job): k for k, job in enumerate(jobs)}
     started: set[int] = set()
     finished: set[int] = set()
     broken = False

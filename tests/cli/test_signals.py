@@ -19,7 +19,10 @@ from tests.cli.test_whole_or_nothing import CONFIG, SCENARIO, hidden_beside, sna
 
 psutil = pytest.importorskip("psutil")
 
-INSPROC = [sys.executable, "-c", "from insproc.cli.main import cli; cli(prog_name='insproc')"]
+# the console script, as users start it (its signal handlers are set from its first moments)
+_SCRIPT = Path(sys.executable).parent / "insproc"
+INSPROC = [str(_SCRIPT)] if _SCRIPT.is_file() else \
+    [sys.executable, "-c", "from insproc.cli.main import cli; cli(prog_name='insproc')"]
 ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 SEED = 20260124
 N_LOGS = 3
