@@ -595,6 +595,8 @@ def _init_process(started, parent: int | None = None) -> None:
 
     global _started
     die_with_parent(parent)
+    if hasattr(os, "register_at_fork"):     # the report's forked child dies with its worker
+        os.register_at_fork(after_in_child=die_with_parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _started = started
     init_worker()
