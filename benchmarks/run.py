@@ -19,6 +19,9 @@ smoother    4 h at 200 Hz, 10 Hz filter epochs, 21 states: forward pass into the
 batch       the whole `insproc batch` process on 50 simulated 26-s car logs (100 Hz, 1 Hz GNSS,
             RTS, truth as the reference, --no-plots), on 1 and 2 local worker processes:
             logs/min and the scaling efficiency (rate with 2 / (2 x rate with 1))
+run_4h_truth  the whole `insproc run` process on the 4-hour log as CSV files (imu, gnss,
+            truth of `insproc simulate`), RTS, --truth and the report with figures; and the
+            same with --no-plots: wall time and peak RSS (figures_/no_plots_peak_rss_mb)
 bombs       `insproc run`, `check` and `inspect` on each hostile input (tests/bombs.py): exit
             status and peak RSS of each process (the bound: 200 MB)
 """
@@ -267,6 +270,66 @@ def case_smoother(repeat: int) -> dict:
             "smoother_over_forward": best["smoother_s"] / best["forward_s"]}
 
 
+def _four_hour_csv() -> Path:
+    """The 4-hour log of case_smoother as `insproc simulate` writes it (imu.csv, gnss.csv,
+    truth.csv at 200 Hz), made once."""
+    import yaml
+
+    folder = DATA / "sim_4h_csv"
+    if (folder / "truth.csv").exists():
+        return folder
+    DATA.mkdir(exist_ok=True)
+    data = yaml.safe_load((HERE.parent / "configs" / "scenarios" / "car-15min.yaml").read_text())
+    data["segments"] = data["segments"] * 16
+    data["gnss"]["outages"] = []
+    data["imu"]["rate"] = "200 Hz"
+
+    class _NoAliases(yaml.SafeDumper):     # run configs refuse YAML aliases
+        def ignore_aliases(self, _data):
+            return True
+
+    scenario = DATA / "car-4h.yaml"
+    scenario.write_text(yaml.dump(data, Dumper=_NoAliases))
+    subprocess.run([sys.executable, "-m", "insproc.cli.main", "simulate", str(scenario), "-o",
+                    str(folder), "--seed", "1", "--overwrite", "--quiet"], check=True)
+    return folder
+
+
+def _child_peak(cmd: list[str]) -> tuple[float, float]:
+    """Wall time [s] and peak RSS [MB] of a command (ru_maxrss of the largest process of its
+    tree, measured in a wrapper so that no other child of this process counts)."""
+    code = ("import resource, subprocess, sys, time\n"
+            "t0 = time.perf_counter()\n"
+            "subprocess.run(sys.argv[1:], check=True, capture_output=True)\n"
+            "print(time.perf_counter() - t0, "
+            "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0)\n")
+    proc = subprocess.run([sys.executable, "-c", code, *cmd], check=True, capture_output=True,
+                          text=True)
+    seconds, peak = (float(x) for x in proc.stdout.split())
+    return seconds, peak
+
+
+def case_run_4h_truth(repeat: int) -> dict:
+    """`insproc run` on the 4-hour 200 Hz log with RTS and --truth: the report with figures,
+    and the same with --no-plots (wall time and peak RSS of each; one run each)."""
+    import shutil
+
+    folder = _four_hour_csv()
+    out = DATA / "run_4h_out"
+    cmd = [sys.executable, "-m", "insproc.cli.main", "run", "--imu", str(folder / "imu.csv"),
+           "--gnss", str(folder / "gnss.csv"), "--imu-grade", "tactical",
+           "--lever-arm", "0.5,-0.3,-1.2", "--truth", str(folder / "truth.csv"),
+           "-o", str(out), "--overwrite", "--quiet"]
+    seconds, peak = _child_peak(cmd)
+    with open(out / "trajectory.csv", "rb") as fh:
+        rows = sum(1 for _ in fh) - 1
+    no_plots_s, no_plots_peak = _child_peak(cmd + ["--no-plots"])
+    shutil.rmtree(out, ignore_errors=True)
+    return {"seconds": seconds, "figures_peak_rss_mb": peak, "no_plots_seconds": no_plots_s,
+            "no_plots_peak_rss_mb": no_plots_peak, "trajectory_rows": rows,
+            "duration_s": 4 * 3600.0}
+
+
 BATCH_LOGS = 50
 BATCH_SCENARIO = """\
 name: batch-car
@@ -359,7 +422,7 @@ def case_bombs(repeat: int) -> dict:
 CASES = {"strapdown": case_strapdown, "csv_read": case_csv_read, "run_cli": case_run_cli,
          "simulate": case_simulate, "forward": case_forward, "run_filter_cli": case_run_filter_cli,
          "smoother": case_smoother, "batch": case_batch,
-         "bombs": case_bombs}
+         "bombs": case_bombs, "run_4h_truth": case_run_4h_truth}
 
 
 def run_case_in_child(name: str, repeat: int) -> dict:
@@ -414,6 +477,10 @@ def main() -> None:
     print(f"{'batch 50':<12} {b['workers_1_seconds']:9.3f} {b['workers_1_logs_per_min']:14,.1f} logs/min "
           f"(1 worker); {b['workers_2_seconds']:.3f} s, {b['workers_2_logs_per_min']:,.1f} logs/min "
           f"(2 workers); scaling efficiency {b['scaling_efficiency']:.2f}")
+    r4 = results["run_4h_truth"]
+    print(f"{'run 4h truth':<12} {r4['seconds']:9.3f} {'with figures':>22} "
+          f"{r4['figures_peak_rss_mb']:8.0f} MB (--no-plots {r4['no_plots_seconds']:.1f} s, "
+          f"{r4['no_plots_peak_rss_mb']:.0f} MB; peak RSS of the insproc process tree)")
     print(f"(1 h at 200 Hz = {int(RATE_HZ * DURATION_S):,} epochs; CSV read / strapdown time = "
           f"{c['seconds'] / s['seconds']:.2f}; written to {RESULTS.relative_to(HERE.parent)})")
 
