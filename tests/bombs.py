@@ -11,7 +11,6 @@ import os
 import struct
 import subprocess
 import sys
-import time
 import zlib
 from pathlib import Path
 
@@ -157,29 +156,30 @@ def flip_in_chunk(path: Path, out: Path, which: int = 2) -> tuple[int, int]:
     return pos, messages
 
 
+#: runs a command and prints its exit status and peak RSS [KiB]: a small process of its own,
+#: since a child's ru_maxrss counts the RSS of the process it was forked from
+_LAUNCHER = """
+import resource, subprocess, sys
+try:
+    rc = subprocess.run(sys.argv[2:], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                        timeout=float(sys.argv[1])).returncode
+except subprocess.TimeoutExpired:
+    rc = "timeout"
+print(rc, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
+"""
+
+
 def run_measured(args: list[str], cwd: Path, timeout_s: float = 60.0
                  ) -> tuple[int | None, str, float]:
-    """(exit status, stderr, peak RSS [MB]) of ``python -m insproc.cli.main ARGS`` (wait4 of
-    that process); the status is None when it was killed after ``timeout_s``."""
-    err_path = cwd / f"stderr-{time.monotonic_ns()}.txt"
+    """(exit status, stderr, peak RSS [MB]) of ``python -m insproc.cli.main ARGS``, started
+    by a small launcher process; the status is None when it was killed after ``timeout_s``."""
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
-    with open(err_path, "wb") as err:
-        proc = subprocess.Popen([sys.executable, "-m", "insproc.cli.main", *args], cwd=cwd,
-                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                stderr=err, env=env)
-    deadline = time.monotonic() + timeout_s
-    while True:
-        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
-        if pid:
-            break
-        if time.monotonic() > deadline:
-            proc.kill()
-            _, _, usage = os.wait4(proc.pid, 0)
-            proc.returncode = -9
-            return None, err_path.read_text(), usage.ru_maxrss / 1024.0
-        time.sleep(0.02)
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    return proc.returncode, err_path.read_text(), usage.ru_maxrss / 1024.0
+    proc = subprocess.run([sys.executable, "-I", "-c", _LAUNCHER, str(timeout_s),
+                           sys.executable, "-m", "insproc.cli.main", *args], cwd=cwd, env=env,
+                          stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                          timeout=timeout_s + 30)
+    rc, peak_kib = proc.stdout.split()
+    return (None if rc == "timeout" else int(rc)), proc.stderr, int(peak_kib) / 1024.0
 
 
 def command(name: str, path: Path, out: Path) -> list[str]:
