@@ -29,16 +29,17 @@ specific force
 angular rate at rest
     at rest a gyro triad measures the Earth rate, 7.29e-5 rad/s (Groves 2015 eq. 37), plus
     its bias: over the stationary samples of the log's first 10 minutes (the ``zupt.*``
-    detector with a 10 deg/s rate threshold) the mean magnitude is within the Earth rate plus the bias the guard
-    allows (``integrity.guard_bias_sigmas``, 15, times the 1-sigma bias of the grade or
-    imu.errors, Groves 2015 Table 2).  A mean beyond that bound (and beyond ten Earth rates)
-    that falls within it once divided by 180/pi (57.3) is a gyro in deg/s read as rad/s: a
-    tactical IMU (10 deg/h) at rest reads 15-70 deg/h, read so 850-4000 deg/h against a
-    bound of 275 deg/h.  Without a bias sigma nothing is concluded at rest: an uncalibrated
-    MEMS gyro may read several deg/s there.  Moving, rates read so are beyond the grade's
-    range (Groves 2015 Table 1) or the platform's envelope
-    (:data:`insproc.integrity.solution.ENVELOPES`: 180 deg/s for a car) on the 99th
-    percentile, where the rates divided by 57.3 are not: also refused.
+    detector with a 10 deg/s rate threshold) the mean rate about the horizontal (across the
+    mean specific force, so that a slow steady turn taken for rest does not count) is within
+    the Earth rate plus the bias the guard allows (``integrity.guard_bias_sigmas``, 15,
+    times the 1-sigma bias of the grade or imu.errors, Groves 2015 Table 2).  A mean beyond
+    that bound (and beyond ten Earth rates) that falls within it once divided by 180/pi
+    (57.3) is a gyro in deg/s read as rad/s: a tactical IMU (10 deg/h) at rest reads 15-70
+    deg/h, read so 850-4000 deg/h against a bound of 275 deg/h.  Without a bias sigma
+    nothing is concluded at rest: an uncalibrated MEMS gyro may read several deg/s there.
+    Moving, rates read so are beyond the grade's range (Groves 2015 Table 1) or the
+    platform's envelope (:data:`insproc.integrity.solution.ENVELOPES`: 180 deg/s for a car)
+    on the 99th percentile, where the rates divided by 57.3 are not: also refused.
 GNSS sigmas
     a position or velocity sigma of the GNSS log that is zero, negative, infinite or beyond
     :data:`MAX_SIGMA` (NaN means "not given": the configured sigma is used): the first one
@@ -239,7 +240,8 @@ def check_angular_rate(imu: ImuData, config=None, *, spec=None, gnss=None,
     """DataError when the gyros are in deg/s read as rad/s.
 
     At rest (with an IMU spec that gives a gyro bias 1-sigma): the mean rate over the
-    stationary samples beyond ten times the Earth rate and beyond the Earth rate plus the bias
+    stationary samples, its part across the mean specific force (about the horizontal:
+    a slow steady turn is about the vertical), beyond ten times the Earth rate and beyond the Earth rate plus the bias
     the guard allows (``integrity.guard_bias_sigmas``, 15, times the spec's bias 1-sigma),
     but within the latter divided by 57.3.  Without such a spec nothing is concluded at rest:
     an uncalibrated MEMS gyro may read several deg/s there.  Moving: the 99th
@@ -261,12 +263,19 @@ def check_angular_rate(imu: ImuData, config=None, *, spec=None, gnss=None,
             rest = _rest_mask(imu.take(slice(0, head)), config, gnss) & ok[:head]
         if np.count_nonzero(rest) * dt >= _MIN_REST_S:
             sigmas = 15.0 if config is None else float(config["integrity.guard_bias_sigmas"])
-            rate = float(np.linalg.norm(np.mean(w_b[:head][rest], axis=0)))
+            # the rate about the horizontal, across the mean specific force (gravity at
+            # rest): a vehicle that turns slowly with a steady specific force, which the
+            # detector may take for rest, turns about the vertical
+            w_mean = np.mean(w_b[:head][rest], axis=0)
+            up = np.mean(f_b[:head][rest], axis=0)
+            up = up / max(float(np.linalg.norm(up)), 1e-12)
+            rate = float(np.linalg.norm(w_mean - (w_mean @ up) * up))
             bound = _gyro_rest_bound(spec, sigmas)
             if rate > max(bound, 10.0 * OMEGA_IE) and rate * _DEG <= bound:
                 raise DataError(
                     f"at rest the gyros read {rate:.4g} rad/s ({np.degrees(rate) * 3600:.4g} "
-                    f"deg/h), {rate / 7.292115e-5:.0f}x the Earth rate and beyond the "
+                    f"deg/h) about the horizontal, {rate / OMEGA_IE:.0f}x the Earth rate and "
+                    "beyond the "
                     f"{np.degrees(bound) * 3600:.3g} deg/h of the Earth rate and {sigmas:g} "
                     f"sigma of the {spec.name} gyro bias: a gyro in deg/s read as rad/s "
                     f"({rate:.4g} deg/s = {rate * 3600:.4g} deg/h)", source=imu.source,
