@@ -81,20 +81,27 @@ def _boot_time() -> float | None:
     return None
 
 
-def _process_start(pid: int) -> float | None:
-    """Start time of process ``pid`` [Unix s] (Linux /proc), or None."""
+def _process_stat(pid: int) -> tuple[str | None, float | None]:
+    """State letter (``Z``: a zombie, dead but not reaped) and start time [Unix s] of process
+    ``pid`` (Linux /proc), None where unknown."""
     try:
         with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as fh:
             fields = fh.read().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None, None
+    state = fields[0] if fields else None
+    try:
         boot = _boot_time()
-        return None if boot is None else boot + int(fields[19]) / os.sysconf("SC_CLK_TCK")
-    except (OSError, IndexError, ValueError):
-        return None
+        start = None if boot is None else boot + int(fields[19]) / os.sysconf("SC_CLK_TCK")
+    except (IndexError, ValueError, OSError):
+        start = None
+    return state, start
 
 
 def process_alive(pid: int, since: float | None = None) -> bool:
-    """Whether process ``pid`` lives and could have made a file last changed at ``since``
-    [Unix s]: a process started after that time has the pid of a dead one."""
+    """Whether process ``pid`` lives (a zombie does not) and could have made a file last
+    changed at ``since`` [Unix s]: a process started after that time has the pid of a dead
+    one."""
     if pid <= 0:
         return False
     try:
@@ -105,10 +112,11 @@ def process_alive(pid: int, since: float | None = None) -> bool:
         pass
     except OSError:
         return False
-    if since is not None:
-        start = _process_start(pid)
-        if start is not None and start > since + 2.0:
-            return False
+    state, start = _process_stat(pid)
+    if state in ("Z", "X"):
+        return False
+    if since is not None and start is not None and start > since + 2.0:
+        return False
     return True
 
 
