@@ -853,6 +853,26 @@ def _trajectory_convert(raw: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     return out
 
 
+def _trajectory_fields(table: _Table) -> tuple[list[_Field], dict[str, int]]:
+    """The fields of a trajectory table: the canonical columns, the sigma groups it has and
+    every other named column (name -> index), DataError on a name given twice."""
+    fields = [_resolve(table, n, True) for n in TRAJECTORY_FIELDS]
+    for group in _TRAJ_SIGMA_GROUPS:
+        fields += _resolve_group(table, group)
+    known = {f.index for f in fields}
+    assert table.names is not None
+    seen: dict[str, int] = {}
+    for i, name in enumerate(table.names):
+        if i in known or not name:
+            continue
+        if name in seen or name in _TRAJ_UNITS:
+            raise DataError(f"column {name!r} appears twice in the header", table.source,
+                            table.header_line, hint="give every column its own name")
+        seen[name] = i
+        fields.append(_Field(name, i, f"column {name!r}", required=False, allow_inf=True))
+    return fields, seen
+
+
 def read_trajectory(
     path: str | os.PathLike[str], *, max_bytes: int | None = None
 ) -> Trajectory:
@@ -872,22 +892,19 @@ def read_trajectory(
     -------
     Trajectory
         ``C_b_n`` from the Euler angles (Groves eq. 34), sigmas in SI.
+
+    Notes
+    -----
+    A long plain file is read and parsed :data:`TRAJECTORY_PIECE_BYTES` at a time into the
+    arrays of the result (memory: the result and one piece, not the file's text as well);
+    a piece the fast parser cannot take, or any problem, sends the whole file to the exact
+    parser, whose values and errors are the same.
     """
+    traj = _read_trajectory_pieces(path, max_bytes)
+    if traj is not None:
+        return traj
     table = _prepare(path, None, "trajectory", TRAJECTORY_FIELDS, "trajectory", max_bytes)
-    fields = [_resolve(table, n, True) for n in TRAJECTORY_FIELDS]
-    for group in _TRAJ_SIGMA_GROUPS:
-        fields += _resolve_group(table, group)
-    known = {f.index for f in fields}
-    assert table.names is not None
-    seen: dict[str, int] = {}
-    for i, name in enumerate(table.names):
-        if i in known or not name:
-            continue
-        if name in seen or name in _TRAJ_UNITS:
-            raise DataError(f"column {name!r} appears twice in the header", table.source,
-                            table.header_line, hint="give every column its own name")
-        seen[name] = i
-        fields.append(_Field(name, i, f"column {name!r}", required=False, allow_inf=True))
+    fields, seen = _trajectory_fields(table)
     _, si = _parse(table, fields, _trajectory_convert, _TRAJ_UNITS.get)  # type: ignore[arg-type]
     euler = np.column_stack([si["roll"], si["pitch"], si["yaw"]])
     names = {f.name for f in fields}
@@ -902,6 +919,116 @@ def read_trajectory(
         sigma_r_n=vec(_TRAJ_SIGMA_GROUPS[0]), sigma_v_n=vec(_TRAJ_SIGMA_GROUPS[1]),
         sigma_euler=vec(_TRAJ_SIGMA_GROUPS[2]),
         extra={name: si[name] for name in seen}, source=table.source,
+    )
+
+
+#: Bytes of a long trajectory file read and parsed at a time (:func:`read_trajectory`).
+TRAJECTORY_PIECE_BYTES = 16 << 20
+
+
+def _file_pieces(handle: Any, size: int) -> Iterator[bytes]:
+    """The file's bytes from where ``handle`` is, ``size`` at a time, each piece ending at a
+    line end (the last: where the file ends)."""
+    carry = b""
+    while True:
+        block = handle.read(size)
+        if not block:
+            if carry:
+                yield carry
+            return
+        data = carry + block if carry else block
+        cut = data.rfind(b"\n") + 1
+        if cut == 0:
+            carry = data
+            continue
+        carry = data[cut:]
+        yield data if cut == len(data) else data[:cut]
+
+
+def _read_trajectory_pieces(path: Any, max_bytes: int | None) -> Trajectory | None:
+    """:func:`read_trajectory` of a long, plain, regular file in pieces; None when the file
+    is not one or a piece is not plain numbers (the caller then reads it whole)."""
+    from insproc.io.limits import check_file, max_input_bytes, on_disk_bytes
+
+    if str(path) == "-":
+        return None
+    try:
+        st = check_file(path, "CSV file")
+    except DataError:
+        return None                 # refused by the whole read, in its words
+    ceiling = max_input_bytes() if max_bytes is None else min(max_input_bytes(), max_bytes)
+    piece = TRAJECTORY_PIECE_BYTES
+    if st.st_size <= 2 * piece or st.st_size > ceiling or 2 * on_disk_bytes(st) < st.st_size:
+        return None                 # short, over a limit, or sparse: the whole read's rules
+    source = str(path)
+    cm = ColumnMap.from_dict(None, key="trajectory")
+    cm.check_fields(TRAJECTORY_FIELDS, "trajectory")
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(piece)
+            if head[:2] == b"\x1f\x8b" or head[:4] == b"\x28\xb5\x2f\xfd" or head.startswith(_BOM):
+                return None
+            cut = head.rfind(b"\n") + 1
+            if cut == 0:
+                return None
+            table = _open_table(head[:cut], source, cm)
+            fields, seen = _trajectory_fields(table)
+            rows, last = head.count(b"\n", table.body_pos), head[-1:]   # lines: rows at most
+            for block in iter(lambda: handle.read(piece), b""):
+                rows, last = rows + block.count(b"\n"), block[-1:]
+            rows += last != b"\n"
+            handle.seek(table.body_pos)
+            return _fill_trajectory(_file_pieces(handle, piece), table, fields, seen, rows)
+    except (DataError, OSError):
+        return None
+
+
+def _fill_trajectory(pieces: Iterator[bytes], table: _Table, fields: list[_Field],
+                     seen: dict[str, int], rows: int) -> Trajectory | None:
+    """The Trajectory of the pieces (each whole lines of data rows), parsed one at a time
+    into arrays of ``rows`` (at least the rows there are); None at anything unusual."""
+    names = {f.name for f in fields}
+    groups = [(attr, group) for attr, group in zip(("sigma_r_n", "sigma_v_n", "sigma_euler"),
+                                                   _TRAJ_SIGMA_GROUPS) if group[0] in names]
+    out = {name: np.empty(rows) for name in ("time", "lat", "lon", "height", *seen)}
+    v_eb_n, C_b_n = np.empty((rows, 3)), np.empty((rows, 3, 3))
+    sigmas = {attr: np.empty((rows, 3)) for attr, _ in groups}
+    a = 0
+    for data in pieces:
+        end = _end_of_content(data, 0, len(data))
+        if end == 0:
+            continue
+        nl = data.find(b"\n", end)
+        sub = _Table(table.source, data, table.cm, table.names, table.header_line, table.ncols,
+                     0, 1, len(data) if nl < 0 else nl + 1)
+        raw = _fast_parse(sub, fields)
+        if raw is None:
+            return None
+        si = _trajectory_convert(raw)
+        if _first_problem(raw, si, fields, _TRAJ_UNITS.get) is not None:
+            return None
+        t = si["time"]
+        b = a + t.size
+        if b > rows or (a > 0 and not t[0] > out["time"][a - 1]):
+            return None                 # the whole read says where time goes back
+        for name in out:
+            out[name][a:b] = si[name]
+        v_eb_n[a:b] = np.column_stack([si["vel_n"], si["vel_e"], si["vel_d"]])
+        C_b_n[a:b] = euler_to_dcm(np.column_stack([si["roll"], si["pitch"], si["yaw"]]))
+        for attr, group in groups:
+            sigmas[attr][a:b] = np.column_stack([si[n] for n in group])
+        a = b
+    if a == 0:
+        return None
+
+    def cut(x: np.ndarray) -> np.ndarray:
+        return x if a == rows else x[:a].copy()
+
+    return Trajectory(
+        time=cut(out["time"]), L_b=cut(out["lat"]), lambda_b=cut(out["lon"]),
+        h_b=cut(out["height"]), v_eb_n=cut(v_eb_n), C_b_n=cut(C_b_n),
+        **{attr: cut(x) for attr, x in sigmas.items()},
+        extra={name: cut(out[name]) for name in seen}, source=table.source,
     )
 
 
