@@ -148,12 +148,10 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     from insproc.integrity.physical import check_physical
 
     check_physical(cfg, imu, gnss, rows=rows)   # refused with file and line (run() again: findings)
-    if truth_path is not None:
-        from insproc.io.reference import read_reference
+    if truth_path is not None:      # its layout now, its rows just before the report
+        from insproc.io.reference import reference_layout
 
-        truth = read_reference(truth_path, cfg.values.get("truth.format"))[0]
-    else:
-        truth = None
+        reference_layout(truth_path, cfg.values.get("truth.format"))
     t_read = time.perf_counter() - t0
 
     inputs = {}
@@ -218,14 +216,18 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
         # polars formats and writes without holding the interpreter lock.
         with ThreadPoolExecutor(max_workers=1) as pool:
             t2 = time.perf_counter()
+            truth = _read_truth(truth_path, cfg)     # not held during the run
             _release_freed_memory()     # the report's child starts from these pages
             # (with a reference also without figures: the comparison's arrays stay apart
             # from the CSV writer's pieces)
             child = _ForkedCall(_report, result, gnss, truth, cfg, plots) \
                 if plots or truth is not None else None
+            if child is not None and child.pid is not None:
+                truth = None            # the child's: not the CSV writer's
             writing = pool.submit(_write_tables, tables, staged, write_trajectory, write_table)
             report = child.result() if child is not None else None
             if report is None:
+                truth = truth if truth is not None else _read_truth(truth_path, cfg)
                 report = _report(result, gnss, truth, cfg, plots)
             write_report(out, report)
             out.remove_stale("track.png", "sigma.png")    # the figures are in figures/ now
@@ -557,6 +559,15 @@ class WithStatus:
 
 def _with_status(traj, status, columns=None):
     return traj if status is None and columns is None else WithStatus(traj, status, columns)
+
+
+def _read_truth(truth_path, cfg):
+    """The reference of ``--truth`` (insproc.io.reference), None without one."""
+    if truth_path is None:
+        return None
+    from insproc.io.reference import read_reference
+
+    return read_reference(truth_path, cfg.values.get("truth.format"))[0]
 
 
 def _report(result, gnss, truth, cfg, figures: bool):
