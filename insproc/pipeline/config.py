@@ -592,6 +592,10 @@ def check_before_data(config: RunConfig) -> None:
             raise ConfigError("the filter runs on the NED mechanization",
                               source="nav.mechanization",
                               hint="nav.mechanization: ned, or filter.enabled: false")
+        if spec is None and config.init.euler is None:       # the run's words for it
+            raise ConfigError("initial attitude not given, and the log cannot be aligned: no "
+                              "IMU noise model (imu.grade or imu.errors) for its sigmas",
+                              source="init.attitude", hint="set imu.grade, or init.attitude")
         if spec is None:
             raise ConfigError("the filter needs the IMU's noise model", source="imu.grade",
                               hint="set imu.grade (" + ", ".join(IMU_GRADES) + ") or imu.errors")
