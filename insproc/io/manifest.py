@@ -50,7 +50,9 @@ import glob
 import hashlib
 import io
 import json
+import os
 import re
+import stat
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -59,6 +61,7 @@ import yaml
 from insproc import __version__
 from insproc.errors import ConfigError
 from insproc.io.configfile import line_of, load_config_file
+from insproc.io.limits import read_input
 from insproc.pipeline.batch import LogSpec
 from insproc.pipeline.config import OPTIONS, merge_overrides
 
@@ -138,9 +141,17 @@ def _folder_inputs(folder: Path) -> tuple[dict[str, str], str | None] | None:
     return found, reference
 
 
+def _regular(path: Path) -> bool:
+    """A regular file (never open a FIFO or a device to look at it: it may block forever)."""
+    try:
+        return stat.S_ISREG(os.stat(path).st_mode)
+    except OSError:
+        return False
+
+
 def _is_csv_manifest(path: Path) -> bool:
     """A CSV file whose header has an ``imu`` or ``config`` column."""
-    if path.name.lower().endswith(".gz"):
+    if path.name.lower().endswith(".gz") or not _regular(path):
         return False
     try:
         with open(path, "r", encoding="utf-8-sig", errors="replace", newline="") as fh:
@@ -394,7 +405,7 @@ def _read_csv_manifest(path: Path, base_configs: tuple[str, ...]) -> list[LogSpe
     try:
         if path.stat().st_size > MAX_MANIFEST_BYTES:
             raise ConfigError(f"manifest is larger than {MAX_MANIFEST_BYTES} bytes", source=where)
-        text = path.read_bytes().decode("utf-8-sig")
+        text = read_input(path, MAX_MANIFEST_BYTES, "manifest", text=False)[1].decode("utf-8-sig")
     except UnicodeDecodeError:
         raise ConfigError("not UTF-8 text", source=where) from None
     except OSError as exc:
@@ -482,6 +493,8 @@ def config_data(spec: LogSpec) -> tuple[dict, list[tuple[str, dict[str, int]]]]:
 def sha256_file(path: str | Path) -> str:
     """SHA-256 of a file's bytes, hex."""
     h = hashlib.sha256()
+    if not _regular(Path(path)):
+        raise ConfigError("not a regular file (a FIFO, device or folder)", source=str(path))
     with open(path, "rb") as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
@@ -489,7 +502,7 @@ def sha256_file(path: str | Path) -> str:
 
 
 def _file_sha(path: Any) -> str | None:
-    if not isinstance(path, str) or path == "-":
+    if not isinstance(path, str) or path == "-" or not _regular(Path(path)):
         return None
     try:
         return sha256_file(path)

@@ -451,3 +451,15 @@ def test_process_engine_isolates_a_worker_that_dies():
 def test_no_jobs_no_engine():
     B.execute(square_or_die, [], workers=2, scheduler="tcp://192.0.2.1:1",
               on_result=None, on_failure=None)
+
+
+def test_a_fifo_as_a_manifest_or_an_input_never_blocks(tmp_path):
+    """A named pipe is never opened to look at it: not a manifest, no checksum."""
+    import os
+
+    from insproc.io.manifest import _file_sha, _is_csv_manifest
+
+    fifo = tmp_path / "m.csv"
+    os.mkfifo(fifo)
+    assert _is_csv_manifest(fifo) is False          # would block on open
+    assert _file_sha(str(fifo)) is None
