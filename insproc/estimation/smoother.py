@@ -535,9 +535,12 @@ def epochs_table(ep: SmoothedEpochs, layout: StateLayout) -> dict:
     ``P_r_n``: the smoothed NED position covariance [m^2], when the epochs have P_pos)."""
     nom = smoothed_nominal(ep.nominal, ep.delta, layout)
     sig = np.sqrt(np.maximum(ep.P_diag, 0.0))
-    out = {"time": ep.time, "index": ep.index, "b_a": nom[:, NOMINAL["b_a"]],
-           "b_g": nom[:, NOMINAL["b_g"]], "sigma_b_a": sig[:, layout.slices["b_a"]],
-           "sigma_b_g": sig[:, layout.slices["b_g"]], "P_diag": ep.P_diag, "labels": layout.labels}
+    # copies of the columns: views would keep the whole (n, 62) nominal array and the
+    # (n, states) sigmas alive with the table
+    out = {"time": ep.time, "index": ep.index, "b_a": nom[:, NOMINAL["b_a"]].copy(),
+           "b_g": nom[:, NOMINAL["b_g"]].copy(), "sigma_b_a": sig[:, layout.slices["b_a"]].copy(),
+           "sigma_b_g": sig[:, layout.slices["b_g"]].copy(), "P_diag": ep.P_diag,
+           "labels": layout.labels}
     if ep.P_pos is not None:
         L, h = nom[:, 0], nom[:, 2]
         R_N, R_E = earth.radii_of_curvature(L)

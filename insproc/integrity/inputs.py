@@ -212,15 +212,54 @@ def _quiet(func):
     return wrapper
 
 
-def _same(x: np.ndarray) -> np.ndarray:
-    """``same[k]``: sample k + 1 equals sample k (to a few ulps; NaN never equals), (n - 1, ...)."""
+#: Samples of a long log taken at a time by the element-wise tests (their temporaries
+#: stay small: the 4 h 200 Hz IMU has 2.9 M).
+_BLOCK = 1 << 16
+
+
+def _same(*xs: np.ndarray) -> np.ndarray:
+    """``same[k]``: sample k + 1 equals sample k (to a few ulps; NaN never equals), (n - 1, ...);
+    of several (n, m_i) arrays: their columns side by side, (n - 1, sum m_i)."""
+    n = xs[0].shape[0]
+    tail = xs[0].shape[1:] if len(xs) == 1 else (sum(x.shape[1] for x in xs),)
+    out = np.empty((max(n - 1, 0),) + tail, bool)
     with np.errstate(invalid="ignore", over="ignore"):
-        a, b = x[1:], x[:-1]
-        d = np.abs(a - b)
-        m = np.abs(a)
-        np.maximum(m, np.abs(b), out=m)
-        m *= 1e-12
-        return np.less_equal(d, m, out=np.empty(d.shape, bool))
+        for s in range(0, n - 1, _BLOCK):
+            e = min(n - 1, s + _BLOCK)
+            c = 0
+            for x in xs:
+                a, b = x[s + 1:e + 1], x[s:e]
+                d = np.abs(a - b)
+                m = np.abs(a)
+                np.maximum(m, np.abs(b), out=m)
+                m *= 1e-12
+                if len(xs) == 1:
+                    np.less_equal(d, m, out=out[s:e])
+                else:
+                    np.less_equal(d, m, out=out[s:e, c:c + x.shape[1]])
+                    c += x.shape[1]
+    return out
+
+
+class _Rows:
+    """The rows of (n, m_i) arrays side by side, made only for the rows asked for
+    (``rows[i]`` as ``np.hstack(arrays)[i]``, without the whole stack)."""
+
+    def __init__(self, *arrays: np.ndarray) -> None:
+        self.arrays = arrays
+        self.shape = (arrays[0].shape[0], sum(x.shape[1] for x in arrays))
+
+    def __getitem__(self, index):
+        return np.hstack([x[index] for x in self.arrays])
+
+
+def _abs_max(x: np.ndarray) -> float:
+    """``nanmax(|x|)`` taken block by block (0 when no value is finite)."""
+    with np.errstate(invalid="ignore"):
+        if not np.isfinite(x).any():
+            return 0.0
+        return max(float(np.nanmax(np.abs(x[s:s + _BLOCK]))) if np.isfinite(x[s:s + _BLOCK]).any()
+                   else -np.inf for s in range(0, x.shape[0], _BLOCK))
 
 
 def _samples_in(duration: float, interval: float, least: int, most: int) -> int:
@@ -509,8 +548,7 @@ def _stuck_and_zero(t: np.ndarray, x: np.ndarray, names: Sequence[str], triad: s
                                  "excluded", f"all {triad} channels output exactly 0 for "
                                  f"{e - s + 1} samples ({t[e] - t[s]:.6g} s): a null output",
                                  e - s + 1))
-    with np.errstate(invalid="ignore"):
-        scale = float(np.nanmax(np.abs(x))) if np.isfinite(x).any() else 0.0
+    scale = _abs_max(x)
     alive_tol = 1e-6 * scale     # rounding or slow physics of error-free data: not sensor noise
     for j, name in enumerate(names):
         others = [k for k in range(x.shape[1]) if k != j]
@@ -656,8 +694,11 @@ def _imu(time, gyro, accel, kind, spec, th, sensor) -> tuple[list[IntegrityEvent
     if kind not in _IMU_NAMES:
         raise ValueError(f"IMU kind {kind!r} is not rate or increment")
     g_names, a_names, g_unit, a_unit = _IMU_NAMES[kind]
-    events, base = _time_checks(t, sensor, th, values=np.hstack([g, a]))
-    tk, gk, ak = t[base.keep], g[base.keep], a[base.keep]
+    events, base = _time_checks(t, sensor, th, values=_Rows(g, a))
+    if base.keep.all():     # the usual case: the log itself, not a copy of it
+        tk, gk, ak = t, g, a
+    else:
+        tk, gk, ak = t[base.keep], g[base.keep], a[base.keep]
     events += _nan_events(tk, gk, g_names, sensor) + _nan_events(tk, ak, a_names, sensor)
     if tk.size >= 2:
         if kind == "increment":
@@ -676,8 +717,7 @@ def _imu(time, gyro, accel, kind, spec, th, sensor) -> tuple[list[IntegrityEvent
         as_rate = " (as a rate)" if kind == "increment" else ""
         events += _range_events(tk, g_rate, g_names, g_lim, g_lv, "rad/s", sensor, th, as_rate)
         events += _range_events(tk, a_rate, a_names, a_lim, a_lv, "m/s^2", sensor, th, as_rate)
-        both = np.hstack([gk, ak])
-        same = _same(both) if both.shape[0] >= 2 else None   # shared by the two tests
+        same = _same(gk, ak) if gk.shape[0] >= 2 else None   # shared by the two tests
         stuck = (_stuck_and_zero(tk, gk, g_names, "gyro" if kind == "rate" else "dtheta", g_unit,
                                  sensor, th, zero_needs_stuck=True,
                                  same=None if same is None else same[:, :3])
@@ -686,8 +726,8 @@ def _imu(time, gyro, accel, kind, spec, th, sensor) -> tuple[list[IntegrityEvent
                                    same=None if same is None else same[:, 3:]))
         events += stuck
         spans = [(e.t_start, e.t_end) for e in stuck]
-        events += _repeated_records(tk, both, sensor, th, base.nominal, spans, same=same,
-                                    drop=True)
+        events += _repeated_records(tk, _Rows(gk, ak), sensor, th, base.nominal, spans,
+                                    same=same, drop=True)
     summary = _summary(t, base, kind=kind)
     return events, summary
 
