@@ -177,7 +177,7 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
                     raise readdress_key(exc, config, origin) from None
             findings = _located(result, {"imu": imu, "gnss": gnss, "mag": mag,
                                          "odometry": odometry}, rows)
-            imu = None      # the rendered trajectories keep what they need of it
+            imu = logs = None   # the rendered trajectories keep what they need of it
             if keep_store:
                 if result.integrity is not None:
                     store.meta["status"] = result.integrity["status_inputs"]
