@@ -287,6 +287,10 @@ def _fsync(path: Path) -> None:
     _fsync_directory(path)
 
 
+#: The manifests an insproc command writes last into its output folder.
+MANIFESTS = ("run.json", "smooth.json")
+
+
 def _contains(outer: Path, inner: Path) -> bool:
     return inner == outer or outer in inner.parents
 
@@ -468,16 +472,34 @@ class OutputDir:
             self._claimed.add(final.name)
             self._refuse_existing(final)
 
+    def _products(self, real: Path) -> set[Path]:
+        """The files earlier insproc commands wrote into the folder: the ``outputs`` of its
+        manifests (``run.json``, ``smooth.json``) and the manifests themselves."""
+        found: set[Path] = set()
+        for name in MANIFESTS:
+            try:
+                data = json.loads((real / name).read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                continue
+            found.add(real / name)
+            outputs = data.get("outputs") if isinstance(data, dict) else None
+            if isinstance(outputs, dict):
+                found.update((real / str(rel)).resolve() for rel in outputs)
+        return found
+
     def refuse_inputs(self, *paths) -> None:
         """Refuse (InsprocError, before any work) an input the outputs would replace or
         remove: a file among the names of :meth:`check_free`, :meth:`stage` or
-        :meth:`remove_stale`, or inside such a folder (``figures/``, ``store/``).  Other files
-        in the output folder are kept (carried into the new set) and are fine as inputs.
+        :meth:`remove_stale`, or inside such a folder (``figures/``, ``store/``); and, with
+        ``overwrite``, any input inside the output folder that is not a product of an earlier
+        insproc command there (:meth:`_products`: a run's trajectory for ``insproc report``,
+        its store for ``insproc smooth``): a user's log inside a folder being overwritten.
         ``None`` and ``-`` (standard input) are skipped."""
         try:
             real = self.root.resolve()
         except OSError:
             return
+        products = None
         for path in paths:
             if path is None or str(path) in ("", "-"):
                 continue
@@ -491,6 +513,13 @@ class OutputDir:
                                        "would replace", source=str(path),
                                        hint="move it out of the output folder or write the "
                                             "outputs elsewhere")
+            if self.overwrite and real in p.parents:
+                products = self._products(real) if products is None else products
+                if p not in products and not any(q in products for q in p.parents):
+                    raise InsprocError("is an input inside the output folder, which --overwrite "
+                                       "replaces", source=str(path),
+                                       hint="move the inputs out of the output folder or write "
+                                            "the outputs elsewhere")
 
     # -- commit ---------------------------------------------------------------------------
 

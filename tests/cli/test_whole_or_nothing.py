@@ -149,24 +149,37 @@ def test_the_fallback_rename_gives_the_new_set(first, log, runner, tmp_path, mon
 
 
 def test_other_files_are_carried_into_the_new_set(first, log, runner, tmp_path):
-    """A user's files and folders stay (hard links: the same inodes); an input among them is
-    fine, it is not replaced."""
+    """A user's files and folders stay (hard links: the same inodes)."""
     from insproc.io.outputs import manifest_problems
 
     out = copy_of(first, tmp_path)
     (out / "notes").mkdir()
     (out / "notes" / "drive.txt").write_text("rain, 3 degC\n")
-    imu_copy = out / "imu_copy.csv"
-    imu_copy.write_bytes((log / "imu.csv").read_bytes())
-    inode = imu_copy.stat().st_ino
-    result = run(runner, log, out, "--overwrite", "--imu", str(imu_copy))
+    inode = (out / "notes" / "drive.txt").stat().st_ino
+    result = run(runner, log, out, "--overwrite")
     assert result.exit_code in (0, 1), result.output
     assert (out / "notes" / "drive.txt").read_text() == "rain, 3 degC\n"
-    assert imu_copy.stat().st_ino == inode
-    assert sha(imu_copy) == sha(log / "imu.csv")
+    assert (out / "notes" / "drive.txt").stat().st_ino == inode
     assert manifest_problems(out) == []
     record = json.loads((out / "run.json").read_text())
-    assert "imu_copy.csv" not in record["outputs"] and "notes/drive.txt" not in record["outputs"]
+    assert "notes/drive.txt" not in record["outputs"]
+
+
+def test_a_log_inside_the_folder_being_overwritten_is_refused(first, log, runner, tmp_path):
+    """--overwrite onto a folder that holds one of the inputs: one line, exit 2, nothing
+    touched; the run's own products there (its trajectory for insproc report) are fine."""
+    out = copy_of(first, tmp_path)
+    imu_copy = out / "imu_copy.csv"
+    imu_copy.write_bytes((log / "imu.csv").read_bytes())
+    before = {p.name: sha(p) for p in out.iterdir() if p.is_file()}
+    result = run(runner, log, out, "--overwrite", "--imu", str(imu_copy))
+    assert result.exit_code == 2, result.output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "imu_copy.csv" in lines[0] and "inside the output folder" in lines[0]
+    assert {p.name: sha(p) for p in out.iterdir() if p.is_file()} == before
+    report = runner.invoke(cli, ["report", str(out / "trajectory.csv"), "-o", str(out),
+                                 "--overwrite"])
+    assert report.exit_code in (0, 1), report.output
 
 
 @pytest.mark.parametrize("option,name", [("--imu", "states.csv"), ("--truth", "trajectory.csv"),

@@ -831,9 +831,6 @@ XFAILS: dict[str, dict[str, str]] = {
     "output-is-a-file": {"run": "click's usage error (3 lines: Usage, Try, Error) instead of "
                                 "one 'insproc: error:' line (insproc/cli/commands/run.py -o "
                                 "click.Path(file_okay=False))"},
-    "output-is-the-input-folder": {"run": "-o onto the folder of the inputs with --overwrite "
-                                          "runs (exit 0) instead of refusing inputs inside the "
-                                          "output folder"},
     "batch-missing-log": {
         "batch": "batch exits 0 with no 'insproc: warning:' line when a log of the manifest "
                  "fails, and names a hidden staging file (.b.<token>.staging/.config.yaml:3) "
