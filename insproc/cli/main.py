@@ -178,6 +178,13 @@ class InsprocGroup(click.Group):
         except InsprocError as exc:
             click.echo(f"insproc: error: {exc}", err=True)
             ctx.exit(2)
+        except click.UsageError as exc:     # a bad option value: one line, as every refusal
+            if type(exc).__name__ == "NoArgsIsHelpError":
+                raise
+            path = exc.ctx.command_path if exc.ctx is not None else "insproc"
+            click.echo(f"insproc: error: {path}: {exc.format_message()} "
+                       f"(see '{path} --help')", err=True)
+            ctx.exit(2)
         except OSError as exc:  # disk full, permissions, ...: the environment, not a bug
             where = f"{exc.filename}: " if exc.filename else ""
             click.echo(f"insproc: error: {where}{exc.strerror or exc}", err=True)
@@ -195,6 +202,15 @@ class InsprocGroup(click.Group):
                 signal.signal(signal.SIGTERM, previous)
             if previous_int is _outside_command:
                 signal.signal(signal.SIGINT, previous_int)
+
+
+class _LowerLevelFormatter(logging.Formatter):
+    """``insproc: warning: ...`` as the findings' lines, not ``insproc: WARNING: ...``."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        record = logging.makeLogRecord(record.__dict__)
+        record.levelname = record.levelname.lower()
+        return super().format(record)
 
 
 @click.group(cls=InsprocGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -220,7 +236,9 @@ def cli(ctx: click.Context, verbose: int, quiet_count: int) -> None:
     against --baseline.)
     """
     level = max(logging.DEBUG, logging.WARNING - 10 * verbose + 10 * quiet_count)
-    logging.basicConfig(level=level, format="insproc: %(levelname)s: %(message)s", stream=sys.stderr)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(_LowerLevelFormatter("insproc: %(levelname)s: %(message)s"))
+    logging.basicConfig(level=level, handlers=[handler])
     ctx.ensure_object(dict)
     ctx.obj["quiet"] = quiet_count > 0
 

@@ -828,9 +828,6 @@ XFAILS: dict[str, dict[str, str]] = {
                             "at rest) instead of imu.csv (insproc/pipeline/align.py)",
                      "check": "check exits 0 on a two-row IMU log that run refuses"},
 
-    "output-is-a-file": {"run": "click's usage error (3 lines: Usage, Try, Error) instead of "
-                                "one 'insproc: error:' line (insproc/cli/commands/run.py -o "
-                                "click.Path(file_okay=False))"},
     "batch-missing-log": {
         "batch": "batch exits 0 with no 'insproc: warning:' line when a log of the manifest "
                  "fails, and names a hidden staging file (.b.<token>.staging/.config.yaml:3) "
