@@ -126,6 +126,10 @@ def _run(spec: LogSpec, staging: Path, plots: bool, command: tuple[str, ...]) ->
         raise KeyboardInterrupt from None
     except click.exceptions.ClickException as exc:  # pragma: no cover - the arguments are ours
         raise ConfigError(exc.format_message(), source=spec.origin) from None
+    except InsprocError as exc:     # a key of the hidden copy: where the user wrote the log
+        if exc.source is not None and Path(str(exc.source)).name == scratch.name:
+            exc.source, exc.line = spec.origin, None
+        raise
     finally:
         scratch.unlink(missing_ok=True)
 

@@ -83,7 +83,7 @@ def batches(fleet, runner):
         outroot = fleet.root / f"out-{key}"
         result = invoke(runner, ["batch", str(fleet.logs), "--config", str(fleet.base),
                                  "-o", str(outroot), "--jobs", "2", "--no-plots", "--json", *extra])
-        assert result.exit_code == 0, result.output
+        assert result.exit_code == 1, result.output
         out[key] = SimpleNamespace(root=outroot, result=result, doc=json.loads(result.stdout))
     return out
 
@@ -131,7 +131,8 @@ def test_corrupt_log_is_reported_and_the_rest_complete(batches, fleet):
         assert table[-1]["status"] == "failed" and "garbage" in table[-1]["error"]
         stderr = batch.result.stderr
         assert f"batch: {N_LOGS + 1} logs: {N_LOGS} ok, 1 failed" in stderr
-        assert f"{CORRUPT}: failed: " in stderr and "\r" not in stderr  # no progress off a terminal
+        assert f"insproc: warning: {CORRUPT}: failed: " in stderr     # exit 1: said also with --quiet
+        assert "\r" not in stderr                                       # no progress off a terminal
 
 
 def test_rerun_does_no_work(batches, fleet, runner):
@@ -139,7 +140,7 @@ def test_rerun_does_no_work(batches, fleet, runner):
     stamps = {p: p.stat().st_mtime_ns for p in a.root.glob("*/*")}
     result = invoke(runner, ["batch", str(fleet.logs), "--config", str(fleet.base), "-o", str(a.root),
                              "--jobs", "2", "--no-plots", "--json"])
-    assert result.exit_code == 0, result.output
+    assert result.exit_code == 1, result.output
     doc = json.loads(result.stdout)
     assert doc["counts"]["processed"] == 0 and doc["counts"]["reused"] == N_LOGS + 1
     assert {p: p.stat().st_mtime_ns for p in a.root.glob("*/*")} == stamps
@@ -149,7 +150,7 @@ def test_rerun_does_no_work(batches, fleet, runner):
     # the same batch against the other engine's as a baseline: nothing changed
     result = invoke(runner, ["batch", str(fleet.logs), "--config", str(fleet.base), "-o", str(a.root),
                              "--no-plots", "--baseline", str(batches["dask"].root)])
-    assert result.exit_code == 0, result.output
+    assert result.exit_code == 1, result.output
     assert "no metric worse than its tolerance" in result.stderr
     assert summary(a.root)["baseline"]["regressions"] == []
 

@@ -828,11 +828,6 @@ XFAILS: dict[str, dict[str, str]] = {
                             "at rest) instead of imu.csv (insproc/pipeline/align.py)",
                      "check": "check exits 0 on a two-row IMU log that run refuses"},
 
-    "batch-missing-log": {
-        "batch": "batch exits 0 with no 'insproc: warning:' line when a log of the manifest "
-                 "fails, and names a hidden staging file (.b.<token>.staging/.config.yaml:3) "
-                 "instead of manifest.yaml:4 (exit status: insproc/cli/commands/batch.py "
-                 "batch_command counts suspect logs only)"},
 }
 
 

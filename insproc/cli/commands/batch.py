@@ -57,9 +57,9 @@ def batch_command(ctx: click.Context, sources: tuple[str, ...], outroot: str, co
 
     \b
     Exit status:
-      0  finished, no log suspect, no regression against --baseline (failed logs are in the
-         summary)
-      1  finished, summaries written, with suspect logs or regressions: one stderr line each
+      0  finished, every log ok, no regression against --baseline
+      1  finished, summaries written, with suspect or failed logs or regressions: one stderr
+         line each
       2  unusable sources, config or output folder: one line naming the file and the problem
     """
     from insproc import __version__
@@ -190,12 +190,12 @@ def batch_command(ctx: click.Context, sources: tuple[str, ...], outroot: str, co
     say(f"batch: {counts['logs']} logs: {counts['ok']} ok, {suspects}{counts['failed']} failed, "
         f"{counts['error']} errors; {counts['processed']} processed, {counts['reused']} "
         f"reused; {doc['wall_s']:.1f} s{rate}; summary in {csv_path}")
-    for row in rows:
-        if row["status"] not in B.FINISHED:
-            say(f"  {row['name']}: {row['status']}: {row['error']}")
     suspect = [row for row in rows if row["status"] == B.STATUS_SUSPECT]
     for row in suspect:     # as the findings of `insproc run`: said also with --quiet
         click.echo(f"insproc: warning: {row['name']}: suspect: {row['findings']}", err=True)
+    failed = [row for row in rows if row["status"] not in B.FINISHED]
+    for row in failed:      # a log the batch could not process: a CI run must not be green
+        click.echo(f"insproc: warning: {row['name']}: {row['status']}: {row['error']}", err=True)
     if base_doc is not None:
         if regressions:
             click.echo(f"insproc: {len(regressions)} regression(s) against {baseline}:", err=True)
@@ -203,5 +203,5 @@ def batch_command(ctx: click.Context, sources: tuple[str, ...], outroot: str, co
                 click.echo(f"  {f.describe()}", err=True)
             ctx.exit(1)
         say(f"baseline {baseline}: no metric worse than its tolerance")
-    if suspect:
+    if suspect or failed:
         ctx.exit(1)
