@@ -163,7 +163,8 @@ def read_logs(cfg, *, imu: bool = True, gnss: bool = True, mag: bool = True,
         from insproc.pipeline.config import InputConfig
 
         found = check_physical(out.cfg if imu else replace(out.cfg, imu=InputConfig()),
-                               out.imu if imu else None, out.gnss, rows=out.rows)
+                               out.imu if imu else None, out.gnss, rows=out.rows,
+                               mag=out.mag)
         out.events += found if strapdown else [e for e in found if e.type != "sample_rate"]
     return out
 

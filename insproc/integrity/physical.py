@@ -165,6 +165,11 @@ def check_specific_force(imu: ImuData) -> float:
                     source=imu.source, hint=hint)
 
 
+#: Shortest IMU log a run aligns itself from [s]: the shortest rest the platform presets
+#: level over (alignment.min_static of the body-worn and hand-held ones) is 1 s.
+MIN_ALIGN_SPAN_S = 1.0
+
+
 def check_imu_samples(imu: ImuData | None, *, file=None, topic: str | None = None,
                       start: float | None = None, end: float | None = None) -> ImuData:
     """The IMU log inside the processing window [start, end]; DataError when there is no IMU
@@ -385,9 +390,11 @@ def check_gnss_sigmas(gnss, *, lines=None) -> None:
                                     "leave a sigma empty for gnss.sigma / gnss.velocity_sigma")
 
 
-def check_overlap(imu: ImuData, gnss, *, tolerance: float = 1.0, offset: float = 0.0) -> None:
-    """DataError when no GNSS epoch lies within ``tolerance`` [s] of the IMU's span, the IMU
-    times plus ``offset`` [s] (imu.time_offset; both spans named)."""
+def check_overlap(imu: ImuData, gnss, *, tolerance: float = 1.0, offset: float = 0.0,
+                  what: str = "GNSS") -> None:
+    """DataError when no epoch of the aiding log ``gnss`` (GNSS, or ``what`` names another:
+    the magnetometer's) lies within ``tolerance`` [s] of the IMU's span, the IMU times plus
+    ``offset`` [s] (imu.time_offset; both spans named)."""
     if gnss is None or not len(gnss):
         return
     t0, t1 = float(imu.time[0]) + offset, float(imu.time[-1]) + offset
@@ -395,10 +402,11 @@ def check_overlap(imu: ImuData, gnss, *, tolerance: float = 1.0, offset: float =
     if np.any((tg >= t0 - tolerance) & (tg <= t1 + tolerance)):
         return
     shifted = f", with imu.time_offset {offset:g} s" if offset else ""
-    raise DataError(f"the GNSS log ({tg[0]:.3f} .. {tg[-1]:.3f} s) does not overlap the IMU log "
+    key = "gnss" if what == "GNSS" else "mag"
+    raise DataError(f"the {what} log ({tg[0]:.3f} .. {tg[-1]:.3f} s) does not overlap the IMU log "
                     f"({t0:.3f} .. {t1:.3f} s{shifted})", source=getattr(gnss, "source", None),
-                    hint="put both on one clock (imu.format / gnss.format time: {offset: ...}, "
-                         "imu.time_offset) or choose the GNSS log of this drive")
+                    hint=f"put both on one clock (imu.format / {key}.format time: {{offset: ...}}, "
+                         f"imu.time_offset) or choose the {what} log of this drive")
 
 
 def _lines_of(rows: dict | None, name: str):
@@ -414,7 +422,7 @@ def _lines_of(rows: dict | None, name: str):
 
 
 def check_physical(config, imu: ImuData | None, gnss=None, *, rows: dict | None = None,
-                   spec: Any = "config") -> list[IntegrityEvent]:
+                   spec: Any = "config", mag=None) -> list[IntegrityEvent]:
     """Every physical check of a run's inputs, in the order a user fixes them; the refusals
     raise, the findings are returned.
 
@@ -427,6 +435,8 @@ def check_physical(config, imu: ImuData | None, gnss=None, *, rows: dict | None 
         The IMU log as read (None: an MCAP or bag without IMU messages; with no IMU log
         configured, the GNSS sigmas alone are checked).
     gnss : GnssData, optional
+    mag : MagData, optional
+        Its span is checked against the IMU's, as the GNSS log's.
     rows : dict, optional
         Per input, the lines of its records (the readers' ``rows``), for the line of a GNSS
         sigma.
@@ -455,6 +465,10 @@ def check_physical(config, imu: ImuData | None, gnss=None, *, rows: dict | None 
             check_gnss_sigmas(gnss, lines=_lines_of(rows, "gnss"))
         return []
     imu = check_imu_samples(imu, file=file, topic=topic, start=start, end=end)
+    if config is not None and config.init.euler is None and imu.duration < MIN_ALIGN_SPAN_S:
+        raise DataError(f"the IMU log covers {imu.duration:.3g} s ({len(imu)} samples): too "
+                        f"short to align (at least {MIN_ALIGN_SPAN_S:g} s)", source=imu.source,
+                        hint="give a longer log, or init.attitude")
     with np.errstate(over="ignore", invalid="ignore"):    # a 1e308 value is the checks' own
         check_time_units(imu)
         check_specific_force(imu)
@@ -465,6 +479,8 @@ def check_physical(config, imu: ImuData | None, gnss=None, *, rows: dict | None 
             config["imu.estimate_time_offset"] else 0.0
         offset = float((config["imu.time_offset"] or 0.0) if config is not None else 0.0)
         check_overlap(imu, gnss, tolerance=1.0 + (search or 0.0), offset=offset)
+    if mag is not None:                 # the magnetometer shares the IMU's clock
+        check_overlap(imu, mag, what="magnetometer")
     return check_sample_rate(imu, platform)
 
 

@@ -184,7 +184,7 @@ def run(
         inputs = _time_outliers(config, inputs)
     given = (config, inputs)            # as called: an autotune round may repeat the run
     # units, gravity, Earth rate, GNSS sigmas and overlap: refused here; a slow IMU a finding
-    physical = tuple(check_physical(config, inputs.imu, inputs.gnss))
+    physical = tuple(check_physical(config, inputs.imu, inputs.gnss, mag=inputs.mag))
     clock_imu, clock_record = apply_imu_time_offset(config, inputs.imu, inputs.gnss)
     if clock_record is not None:
         inputs = replace(inputs, imu=clock_imu)

@@ -210,7 +210,7 @@ def test_bad_inputs_are_one_line_errors_and_write_nothing(cli_runner, logs, tmp_
     rows = [",".join([repr(float(x.split(",")[0]) + 1e5)] + x.split(",")[1:]) for x in lines[1:]]
     shifted.write_text("\n".join([lines[0], *rows]) + "\n")
     _bad(cli_runner, ["ahrs", str(cfg), "--imu", str(logs / "imu.csv"), "--mag", str(shifted),
-                      "-o", str(out)], out, "no magnetometer sample inside the IMU log")
+                      "-o", str(out)], out, "magnetometer log", "does not overlap the IMU log")
     # a reference that does not cover the log
     truth = tmp_path / "truth_short.csv"
     tl = (logs / "truth.csv").read_text().splitlines()

@@ -147,7 +147,7 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
     read_events += more
     from insproc.integrity.physical import check_physical
 
-    check_physical(cfg, imu, gnss, rows=rows)   # refused with file and line (run() again: findings)
+    check_physical(cfg, imu, gnss, rows=rows, mag=mag)   # refused with file and line (run() again: findings)
     if truth_path is not None:      # its layout now, its rows just before the report
         from insproc.io.reference import reference_layout
 
