@@ -647,6 +647,9 @@ class TrajectoryDigest:
     thin: Trajectory
     motion: Any = None
     comparison: Comparison | None = None
+    #: ``stats_of(comparison)``: the comparison with its statistics (computed by the caller
+    #: after it let the reference go; :meth:`ComparisonBuilder.stats_of`)
+    stats_of: Any = None
 
     @property
     def source(self) -> str | None:
@@ -677,10 +680,13 @@ def digest_trajectory(trajectory: Any, reference: Trajectory | None = None, *,
                       outages: Iterable[Sequence[float]] = (),
                       l_ba_b: Sequence[float] | None = None,
                       min_overlap: float = DEFAULT_MIN_OVERLAP, max_gap_s: float | None = None,
-                      motion: bool = True) -> TrajectoryDigest:
+                      motion: bool = True, stats: bool = True) -> TrajectoryDigest:
     """One pass over the pieces of a long trajectory (``chunks()``): its epochs, a thinned
     copy, the protection levels and motion at every epoch and, with a full ``reference``, the
     comparison (the sigmas kept as float32 for the figures; every statistic from float64).
+    ``stats=False``: the comparison without its statistics, which ``stats_of(comparison)``
+    of the digest adds (after the caller let the reference go: their temporaries then do
+    not come on top of it).
 
     Memory: about 8 bytes x 9 per epoch for the errors, 4 x 9 for the sigmas, 8 x (4 + 2)
     for time, NEES, motion and protection levels; the pieces one at a time."""
@@ -735,8 +741,23 @@ def digest_trajectory(trajectory: Any, reference: Trajectory | None = None, *,
             thin.append(last.take(slice(-1, None)))
     thin_traj = Trajectory.concatenate(thin)
     moved = Motion(time, np.unwrap(yaw), v_n, v_e) if motion else None
+    comparison = stats_of = None
+    if builder is not None:
+        comparison = builder.finish(stats=stats)
+        builder.reference = builder.ref = None
+        stats_of = None if stats else builder.stats_of
     return TrajectoryDigest(time=time, extra=extra, thin=thin_traj, motion=moved,
-                            comparison=None if builder is None else builder.finish())
+                            comparison=comparison, stats_of=stats_of)
+
+
+def _track_points(reference: Trajectory) -> Trajectory:
+    """The epochs of ``reference`` that the track map draws (its own stride), as copies."""
+    from insproc.report.figures import _stride
+
+    step = _stride(len(reference)).step
+    if step == 1:
+        return reference
+    return reference.take(slice(None, None, step))
 
 
 def _track_size(traj) -> tuple[float, float]:
@@ -879,11 +900,18 @@ def build_report(
     else:       # in pieces (the smoother's rendered trajectory): one pass, never whole
         traj = digest_trajectory(trajectory, reference, outages=windows, l_ba_b=l_ba_b,
                                  min_overlap=min_overlap, max_gap_s=max_gap_s,
-                                 motion=innovations is not None)
+                                 motion=innovations is not None, stats=False)
         plotted, motion, comparison = traj.thin, traj.motion, traj.comparison
     inputs: dict[str, Any] = {"trajectory": trajectory_summary(traj)}
     if reference is not None:
         inputs["reference"] = trajectory_summary(reference)
+        if comparison is not None and isinstance(reference, Trajectory) and \
+                hasattr(trajectory, "chunks") and not isinstance(trajectory, Trajectory):
+            # compared: the track map's points are all it needs now (a caller that passes
+            # it on, not keeping it, frees the whole reference here)
+            reference = _track_points(reference)
+    if isinstance(traj, TrajectoryDigest) and traj.stats_of is not None:
+        comparison = traj.stats_of(comparison)
     if gnss is not None:
         inputs["gnss"] = {k: v for k, v in gnss_summary(gnss).items() if k in
                           ("source", "epochs", "start_s", "end_s", "duration_s", "rate_hz", "gaps")}

@@ -695,8 +695,10 @@ class ComparisonBuilder:
                 self.nees.append(nees_values(dr, sig))
         self.n = b
 
-    def finish(self) -> Comparison:
-        """The :class:`Comparison` of the pieces added (DataError as :func:`compare`)."""
+    def finish(self, stats: bool = True) -> Comparison:
+        """The :class:`Comparison` of the pieces added (DataError as :func:`compare`);
+        ``stats=False``: without its statistics (``stats`` empty; :meth:`stats_of` gives
+        them later, when the caller has let the reference go)."""
         ref, where = self.ref, self.reference.source
         if self.n_traj == 0:
             raise DataError("the trajectory has no epochs", None)
@@ -755,7 +757,14 @@ class ComparisonBuilder:
         consistency["position_nees"] = None if arrays["sigma_r_n"] is None else nees_summary(
             np.concatenate(self.nees) if self.nees else np.empty(0))
         self.nees = []
-        object.__setattr__(comp, "stats", error_stats(comp, consistency))
+        self.consistency = consistency
+        if stats:
+            object.__setattr__(comp, "stats", error_stats(comp, consistency))
+        return comp
+
+    def stats_of(self, comp: Comparison) -> Comparison:
+        """``comp`` (from ``finish(stats=False)``) with its statistics."""
+        object.__setattr__(comp, "stats", error_stats(comp, self.consistency))
         return comp
 
 
