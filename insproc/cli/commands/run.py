@@ -216,18 +216,21 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
         # polars formats and writes without holding the interpreter lock.
         with ThreadPoolExecutor(max_workers=1) as pool:
             t2 = time.perf_counter()
-            truth = _read_truth(truth_path, cfg)     # not held during the run
+            # the reference, not held during the run: in a box that the report empties (its
+            # arrays freed once compared)
+            truth = [] if truth_path is None else [_read_truth(truth_path, cfg)]
             _release_freed_memory()     # the report's child starts from these pages
             # (with a reference also without figures: the comparison's arrays stay apart
             # from the CSV writer's pieces)
             child = _ForkedCall(_report, result, gnss, truth, cfg, plots) \
-                if plots or truth is not None else None
+                if plots or truth else None
             if child is not None and child.pid is not None:
-                truth = None            # the child's: not the CSV writer's
+                truth.clear()           # the child's: not the CSV writer's
             writing = pool.submit(_write_tables, tables, staged, write_trajectory, write_table)
             report = child.result() if child is not None else None
             if report is None:
-                truth = truth if truth is not None else _read_truth(truth_path, cfg)
+                if truth_path is not None and not truth:
+                    truth.append(_read_truth(truth_path, cfg))
                 report = _report(result, gnss, truth, cfg, plots)
             write_report(out, report)
             out.remove_stale("track.png", "sigma.png")    # the figures are in figures/ now
@@ -570,14 +573,15 @@ def _read_truth(truth_path, cfg):
     return read_reference(truth_path, cfg.values.get("truth.format"))[0]
 
 
-def _report(result, gnss, truth, cfg, figures: bool):
-    """The run's report (insproc.report): statistics, figures, documents."""
+def _report(result, gnss, truth: list, cfg, figures: bool):
+    """The run's report (insproc.report): statistics, figures, documents; ``truth``: [the
+    reference] or [], emptied (the report then holds the reference's only reference)."""
     import numpy as np
 
     from insproc.report.document import build_report
 
     traj = result.trajectory
-    if truth is None:      # no error statistics: ~20,000 points are plenty for the figures
+    if not truth:      # no error statistics: ~20,000 points are plenty for the figures
         k = max(1, len(traj) // 20000)
         if hasattr(traj, "thin"):
             traj = traj.thin(k * traj.every)
@@ -595,7 +599,8 @@ def _report(result, gnss, truth, cfg, figures: bool):
         traj = _with_status(traj, None, columns)
     from dataclasses import replace
 
-    report = build_report(traj, reference=truth, outages=outages, states=result.epochs,
+    report = build_report(traj, reference=truth.pop() if truth else None, outages=outages,
+                          states=result.epochs,
                           innovations=result.innovations, gnss=gnss, info=result.info,
                           events=events, l_ba_b=None, figures=figures, title="insproc run",
                           filter_stats=result.stats.get("filter"))
