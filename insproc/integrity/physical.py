@@ -72,6 +72,7 @@ from typing import Any
 
 import numpy as np
 
+from insproc.earth import llh_to_ecef
 from insproc.errors import DataError, InsprocError
 from insproc.integrity.events import IntegrityEvent
 from insproc.timeseries import ImuData
@@ -390,6 +391,32 @@ def check_gnss_sigmas(gnss, *, lines=None) -> None:
                                     "leave a sigma empty for gnss.sigma / gnss.velocity_sigma")
 
 
+#: GNSS motion over a log [m] beyond which an IMU that never changes is frozen, not at rest.
+FROZEN_MOTION_M = 10.0
+
+
+def check_frozen(imu: ImuData, gnss) -> None:
+    """DataError when every IMU channel holds one value over the whole log while the GNSS
+    positions move more than :data:`FROZEN_MOTION_M` (a dead or frozen sensor repeating its
+    last output; a real IMU is never bit-constant in motion, an error-free simulation at
+    rest may be)."""
+    if gnss is None or len(gnss) < 2 or len(imu) < 10:
+        return
+    g, a = np.asarray(imu.gyro), np.asarray(imu.accel)
+    if not (np.all(g == g[0]) and np.all(a == a[0])):
+        return
+    ok = np.isfinite(gnss.L_a) & np.isfinite(gnss.lambda_a) & np.isfinite(gnss.h_a)
+    if np.count_nonzero(ok) < 2:
+        return
+    r = np.asarray(llh_to_ecef(gnss.L_a[ok], gnss.lambda_a[ok], gnss.h_a[ok]))
+    moved = float(np.max(np.linalg.norm(r - r[0], axis=1)))
+    if moved > FROZEN_MOTION_M:
+        raise DataError(f"every IMU sample repeats one value over the whole log "
+                        f"({imu.duration:.3g} s) while the GNSS moves {moved:.3g} m: the IMU is "
+                        "frozen (a dead sensor, or its values not read)", source=imu.source,
+                        hint="check the IMU's columns (imu.format) and the sensor")
+
+
 def check_overlap(imu: ImuData, gnss, *, tolerance: float = 1.0, offset: float = 0.0,
                   what: str = "GNSS") -> None:
     """DataError when no epoch of the aiding log ``gnss`` (GNSS, or ``what`` names another:
@@ -475,6 +502,7 @@ def check_physical(config, imu: ImuData | None, gnss=None, *, rows: dict | None 
         check_angular_rate(imu, config, spec=spec, gnss=gnss, platform=platform)
     if gnss is not None:
         check_gnss_sigmas(gnss, lines=_lines_of(rows, "gnss"))
+        check_frozen(imu, gnss)
         search = config["imu.time_offset_search"] if config is not None and \
             config["imu.estimate_time_offset"] else 0.0
         offset = float((config["imu.time_offset"] or 0.0) if config is not None else 0.0)

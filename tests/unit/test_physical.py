@@ -124,3 +124,29 @@ def test_gnss_sigmas(bad, ok):
     with pytest.raises(DataError, match="a GNSS position sigma of .* at t=3.000 s") as exc:
         check_gnss_sigmas(gnss, lines=[2, 3, 4, 5, 6])
     assert exc.value.line == 5 and str(exc.value).startswith("g.csv:5: ")
+
+
+def _gnss_track(speed: float, n: int = 21):
+    from insproc.timeseries import GnssData
+
+    t = np.arange(n, dtype=float)
+    return GnssData(time=t, L_a=L + speed * t / 6.378e6, lambda_a=np.zeros(n),
+                    h_a=np.full(n, 100.0))
+
+
+@pytest.mark.parametrize("speed, refused", [(5.0, True), (0.0, False)])
+def test_an_imu_frozen_while_the_gnss_moves_is_refused(speed, refused):
+    """Every sample one value: at rest it may be an error-free simulation; at 5 m/s it is a
+    dead sensor."""
+    from insproc.integrity.physical import check_frozen
+
+    n = 2001
+    imu = ImuData(time=np.arange(n) / 100.0, gyro=np.tile([1e-4, 0.0, 2e-5], (n, 1)),
+                  accel=np.tile([0.1, 0.0, -G0], (n, 1)), source="imu.csv")
+    if refused:
+        with pytest.raises(DataError, match="frozen"):
+            check_frozen(imu, _gnss_track(speed))
+    else:
+        check_frozen(imu, _gnss_track(speed))
+    moving = _rest_then_turn(np.zeros(3))
+    check_frozen(moving, _gnss_track(5.0, n=30))          # a real IMU varies: no refusal
