@@ -232,7 +232,10 @@ def checked_logs(logs: CommandLogs, *, ignore: tuple[str, ...] = ()) -> CheckedL
                          for name, x in (("gnss", gnss), ("mag", mag)))
         left_out = _left_out(logs.events, *((name, b, a) for name, b, a in
                                             zip(("imu", "gnss", "mag"), before, (imu, gnss, mag))))
-    found = input_summaries(events)
+    from insproc.pipeline.run import TIME_BASE_REPAIRS
+
+    found = input_summaries(e for e in events if e.type not in TIME_BASE_REPAIRS)
+    found += [e for e in events if e.type in TIME_BASE_REPAIRS]     # as run says them
     if cfg["integrity.guard"]:
         found += check_left_out(left_out, events, thresholds=guard_thresholds(cfg))
     result = SimpleNamespace(findings=found, info={})

@@ -56,7 +56,7 @@ __all__ = [
 #: Severities, mildest first.
 SEVERITIES = ("info", "warning", "error")
 #: What is done with the samples of an event's span.
-ACTIONS = ("excluded", "bridged", "flagged", "unwrapped", "shifted")
+ACTIONS = ("excluded", "bridged", "flagged", "unwrapped", "shifted", "sorted")
 
 #: Event types of the input checks and their meaning (the documentation of ``type``).
 EVENT_TYPES: dict[str, str] = {
@@ -64,6 +64,7 @@ EVENT_TYPES: dict[str, str] = {
     "gap": "no samples for more than gap_factor x the nominal interval",
     "duplicate_time": "a time stamp repeats the previous one",
     "time_backwards": "time goes backwards (out-of-order or reset time stamps)",
+    "time_order": "records written out of time order, sorted (a regular log once sorted)",
     "rate_change": "the sample interval differs from the nominal one over a stretch",
     "time_jitter": "the sample intervals scatter around the nominal one",
     "out_of_range": "a value beyond the sensor's operating range (impossible for it)",

@@ -44,7 +44,7 @@ import numpy as np
 
 from insproc.integrity.events import IntegrityEvent
 
-__all__ = ["runs_of", "MODULI", "MAX_OUTLIER_RUN", "TimeBreak", "TimeBase", "repair_time", "unwrap",
+__all__ = ["runs_of", "sort_order", "MODULI", "MAX_OUTLIER_RUN", "TimeBreak", "TimeBase", "repair_time", "unwrap",
            "shift_after", "reconcile", "outlier_mask", "segment_starts", "repair_raw_time",
            "drop_time_outliers", "drop_beyond_imu", "settle", "base_events"]
 
@@ -503,15 +503,52 @@ def _take_rows(raw, keep: np.ndarray):
     return replace(raw, **changes)
 
 
+#: A log is re-sorted when more than this many of its steps go back and, sorted, its
+#: intervals are regular (fewer descents are a clock's resets or a few swapped records).
+SORT_MIN_DESCENTS = 3
+
+
+def sort_order(time: np.ndarray) -> np.ndarray | None:
+    """The order that sorts a log written out of time order, or None.
+
+    A log whose records were written out of order (a buffered or multi-threaded logger) has
+    many steps back, and sorted it is a regular series: at least 95 % of its intervals within
+    half the nominal one of it, no repeated time.  A clock reset has one step back per reset
+    and, sorted, interleaves two stretches (half-length intervals): not re-sorted."""
+    t = np.asarray(time, dtype=np.float64)
+    if t.size < 4 or not np.all(np.isfinite(t)):
+        return None
+    if np.count_nonzero(np.diff(t) < 0) <= SORT_MIN_DESCENTS:
+        return None
+    order = np.argsort(t, kind="stable")
+    d = np.diff(t[order])
+    nominal = float(np.median(d))
+    if not nominal > 0 or np.any(d <= 0):
+        return None
+    regular = np.abs(d / nominal - 1.0) <= 0.5
+    return order if np.count_nonzero(regular) >= 0.95 * d.size else None
+
+
 def repair_raw_time(raw, sensor: str, *, max_bridge: float = 60.0):
     """:func:`repair_time` of a raw log (any dataclass with ``time`` and per-record arrays,
-    such as :class:`insproc.io.rawcsv.RawImu`): the log with the repaired stamps and without
-    the records with absurd stamps, its :class:`TimeBase` (None when nothing changed) and the
-    events of :func:`base_events`."""
+    such as :class:`insproc.io.rawcsv.RawImu`): the log sorted when it was written out of
+    time order (:func:`sort_order`), with the repaired stamps and without the records with
+    absurd stamps, its :class:`TimeBase` (None when nothing changed) and the events of
+    :func:`base_events` (and one ``time_order`` event for a sort)."""
+    sort_events = []
+    order = sort_order(raw.time)
+    if order is not None:
+        moved = int(np.count_nonzero(order != np.arange(order.size)))
+        t_sorted = np.asarray(raw.time, dtype=np.float64)[order]
+        raw = _take_rows(raw, order)
+        sort_events.append(_event(
+            sensor, float(t_sorted[0]), float(t_sorted[-1]), "time_order", "error", "sorted",
+            f"{moved} of {order.size} records are out of time order (written out of order); "
+            "the log is sorted by time", moved))
     base = repair_time(raw.time, max_bridge=max_bridge)
     if not base.changed:
-        return raw, None, []
-    events = base_events(base, sensor, getattr(raw, "source", None))
+        return raw, None, sort_events
+    events = sort_events + base_events(base, sensor, getattr(raw, "source", None))
     out = replace(raw, time=base.time)
     if base.excluded.any():
         out = _take_rows(out, ~base.excluded)

@@ -318,7 +318,7 @@ def run(
 
 
 #: Time-base events that are repairs, said one line each (insproc.integrity.timebase).
-TIME_BASE_REPAIRS = ("time_wrap", "clock_reset", "time_break")
+TIME_BASE_REPAIRS = ("time_wrap", "clock_reset", "time_break", "time_order")
 
 
 def _time_outliers(config: RunConfig, inputs: RunInputs) -> RunInputs:

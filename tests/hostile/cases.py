@@ -818,9 +818,6 @@ _CHECK_WARNS = "check exits 1 on it where run exits 0"
 _SILENT = "run exits 0 with nothing on stderr although {}"
 
 XFAILS: dict[str, dict[str, str]] = {
-    "gnss-unsorted": {"run": "the refusal names init.position, not gnss.csv, after the "
-                             "shuffled fixes were left out as backward",
-                      "check": "check exits 1 where run refuses (no fix left near the start)"},
 
 }
 

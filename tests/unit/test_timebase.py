@@ -196,3 +196,26 @@ def test_two_logger_resets_in_a_row_are_both_continued():
     assert [(e.type, e.action) for e in events] == [("clock_reset", "shifted")] * 2
     assert np.max(np.abs(logs["imu"].time - t_imu)) < 1e-9
     assert np.max(np.abs(logs["gnss"].time - t_gnss[keep])) < 1e-9
+
+
+def test_a_log_written_out_of_order_is_sorted_and_a_reset_is_not():
+    from insproc.integrity.timebase import sort_order
+
+    rng = np.random.default_rng(2)
+    t = np.arange(500) * 0.01
+    shuffled = t.copy()
+    rng.shuffle(shuffled)
+    order = sort_order(shuffled)
+    assert order is not None and np.array_equal(shuffled[order], t)
+    # buffered writer: blocks of 8 records written in reverse
+    blocks = np.concatenate([b[::-1] for b in np.split(t, 500 // 10)])
+    assert np.array_equal(blocks[sort_order(blocks)], t)
+    # a clock reset: two monotonic stretches (sorted they interleave): left to the reset logic
+    reset = np.r_[t[:300], t[:200] + 0.003]
+    assert sort_order(reset) is None
+    # two swapped pairs: a few backward steps, excluded by the input checks
+    few = t.copy()
+    few[[10, 11]] = few[[11, 10]]
+    few[[40, 41]] = few[[41, 40]]
+    assert sort_order(few) is None
+    assert sort_order(t) is None
