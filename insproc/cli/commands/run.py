@@ -69,6 +69,7 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
          records with NaN or times out of order left out): one stderr line each
       2  unusable input or config: one line naming the file, line and problem; nothing written
     """
+    _fixed_mmap_threshold()
     from insproc.cli.common import (finish_with_findings, json_text, load_run_config,
                                     readdress_key, require_imu, run_record, sha256_of)
     from insproc.cli.logs import log_argument
@@ -605,6 +606,21 @@ def _report(result, gnss, truth: list, cfg, figures: bool):
                           events=events, l_ba_b=None, figures=figures, title="insproc run",
                           filter_stats=result.stats.get("filter"))
     return replace(report, comparison=None)     # its error arrays: not written, not sent
+
+
+def _fixed_mmap_threshold(nbytes: int = 128 * 1024) -> None:
+    """Large arrays from their own mappings, returned to the system when freed (glibc
+    ``mallopt(M_MMAP_THRESHOLD)``; nothing elsewhere).  Its default threshold grows to the
+    size of each mapped block freed (up to 32 MB), after which the many 1-30 MB arrays of a
+    long log come from the heap, where a freed one leaves a hole that still counts: the
+    report's child of the 4 h log freed 226 of its reference's 374 MB, now all of them."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").mallopt(-3, nbytes)
+    except (OSError, AttributeError):
+        pass
 
 
 def _release_freed_memory() -> None:
