@@ -37,13 +37,19 @@ def mcap_messages(path: Path) -> list[tuple[str, str, int, bytes]]:
     return out
 
 
-def write_ros2_bag(folder: Path, messages, storage: str = "sqlite3") -> Path:
-    """A ROS 2 bag folder (metadata.yaml + one storage file) of CDR messages."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
+def write_ros2_bag(folder: Path, messages, storage: str = "sqlite3",
+                   compression: str | None = None) -> Path:
+    """A ROS 2 bag folder (metadata.yaml + one storage file) of CDR messages; ``compression``
+    "message" or "file" compresses them with zstd (each message, or the storage file)."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 
     _, ros2 = stores()
     plugin = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}[storage]
-    with Writer(folder, version=9, storage_plugin=plugin) as w:
+    w = Writer(folder, version=9, storage_plugin=plugin)
+    if compression is not None:
+        w.set_compression({"message": CompressionMode.MESSAGE,
+                           "file": CompressionMode.FILE}[compression], CompressionFormat.ZSTD)
+    with w:
         conns = {}
         for topic, mtype, t, data in messages:
             c = conns.get(topic)
@@ -51,6 +57,32 @@ def write_ros2_bag(folder: Path, messages, storage: str = "sqlite3") -> Path:
                 c = conns[topic] = w.add_connection(topic, mtype, typestore=ros2)
             w.write(c, t, data)
     return folder
+
+
+def zstd_frame_of_repeated_byte(size: int, byte: int = 0x41) -> bytes:
+    """One zstd frame (no content size in its header) of ``size`` copies of ``byte``,
+    compressed as a stream of 1 MiB pieces: a few kB, whatever ``size``."""
+    import zstandard
+
+    comp = zstandard.ZstdCompressor(level=3).compressobj()
+    piece = bytes([byte]) * (1 << 20)
+    out = [comp.compress(piece) for _ in range(size >> 20)]
+    out.append(comp.compress(piece[:size & ((1 << 20) - 1)]))
+    out.append(comp.flush())
+    return b"".join(out)
+
+
+def replace_first_message(folder: Path, topic: str, data: bytes) -> None:
+    """Put ``data`` in place of the stored bytes of the first message of ``topic`` in the
+    sqlite3 storage file of a ROS 2 bag folder (with the sqlite3 module, not rosbags)."""
+    import sqlite3
+
+    (db3,) = folder.glob("*.db3")
+    with sqlite3.connect(db3) as db:
+        (row,) = db.execute("SELECT min(messages.id) FROM messages JOIN topics ON "
+                            "messages.topic_id = topics.id WHERE topics.name = ?", (topic,))
+        db.execute("UPDATE messages SET data = ? WHERE id = ?", (data, row[0]))
+    db.close()
 
 
 def write_ros1_bag(path: Path, messages, compression: str | None = None) -> Path:

@@ -25,6 +25,7 @@ indexed, a damaged chunk or database) is one :class:`~insproc.errors.DataError`.
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -46,6 +47,8 @@ BATCH_MESSAGES = 4096
 BATCH_BYTES = 1 << 23
 #: zero bytes after a batch (the decoder reads fixed-size blocks of invalid rows at offset 0)
 _PAD = bytes(512)
+#: most bytes a zstd message is inflated by at once
+_PIECE = 1 << 20
 
 
 def _head(path, n: int = 16) -> bytes | None:
@@ -170,6 +173,13 @@ def _open(kind: str, target: Path, src: str):
 
             _check_compressed_files(target, src)
             reader = Reader(target)
+            reader.open()
+            try:
+                _bound_message_compression(reader, target, src)
+            except BaseException:
+                reader.close()
+                raise
+            return reader
         else:
             from rosbags.rosbag2.storage_sqlite3 import Sqlite3Reader
 
@@ -223,6 +233,111 @@ def _check_compressed_files(folder: Path, src: str) -> None:
                                         src, hint="is it a compression bomb?")
         except zstandard.ZstdError as exc:
             raise DataError(f"{name} cannot be decompressed ({exc})", src) from None
+
+
+class _InflatingStorage:
+    """A ROS 2 storage reader whose messages come out inflated by ``inflate(data, topic)``."""
+
+    def __init__(self, storage, inflate) -> None:
+        self._storage, self._inflate = storage, inflate
+
+    def __getattr__(self, name: str):
+        return getattr(self._storage, name)
+
+    def messages(self, connections, start=None, stop=None):
+        inflate = self._inflate
+        for conn, log_time, data in self._storage.messages(connections, start, stop):
+            yield conn, log_time, inflate(data, conn.topic)
+
+
+def _zstd_inflater(src: str, stored: int):
+    """``inflate(data, topic)``: the bytes of one zstd-compressed message (one or more
+    frames), at most ``min(MAX_CHUNK_BYTES, allowance(compressed bytes))`` of them, and at
+    most ``allowance(stored)`` for all the messages together (else a DataError).
+
+    A message is inflated in pieces of at most ``_PIECE`` bytes; the pieces of one that
+    grows beyond ``_PIECE`` are only counted, not kept, and the message inflated again once
+    it is known to be within its limit, so that a bomb costs ``_PIECE`` bytes, not its limit.
+    """
+    if sys.version_info >= (3, 14):
+        from compression import zstd
+    else:
+        from backports import zstd
+
+    from insproc.io.limits import RATIO, allowance
+    from insproc.io.mcap_stream import MAX_CHUNK_BYTES
+
+    total_limit = allowance(stored)
+    total = 0
+
+    def frames(data: bytes, cap: int, keep: int, topic: str) -> tuple[int, list[bytes] | None]:
+        """(bytes, pieces) of the message; pieces None once more than ``keep`` bytes."""
+        pieces: list[bytes] | None = []
+        size, rest = 0, data
+        while True:                              # each frame, in pieces of _PIECE bytes
+            decomp = zstd.ZstdDecompressor()
+            piece = decomp.decompress(rest, max_length=min(_PIECE, cap - size + 1))
+            while True:
+                size += len(piece)
+                if size > cap:
+                    raise DataError(f"topic {topic}: a zstd message of {len(data)} bytes "
+                                    f"inflates to more than {cap} bytes (the limit of a "
+                                    "message)", src, hint="is it a compression bomb?")
+                if size > keep:
+                    pieces = None
+                elif pieces is not None:
+                    pieces.append(piece)
+                if decomp.eof or decomp.needs_input:
+                    break
+                piece = decomp.decompress(b"", max_length=min(_PIECE, cap - size + 1))
+            if not decomp.eof:
+                raise DataError(f"topic {topic}: a zstd message is truncated", src)
+            rest = decomp.unused_data
+            if not rest:
+                return size, pieces
+
+    def inflate(data: bytes, topic: str) -> bytes:
+        nonlocal total
+        cap = min(MAX_CHUNK_BYTES, allowance(len(data)))
+        try:
+            size, pieces = frames(data, cap, _PIECE, topic)
+            if pieces is None:                   # within its limit: inflate it to keep it
+                size, pieces = frames(data, cap, cap, topic)
+        except zstd.ZstdError as exc:
+            raise DataError(f"topic {topic}: a zstd message cannot be decompressed ({exc})",
+                            src) from None
+        total += size
+        if total > total_limit:
+            raise DataError(f"the zstd messages inflate to more than {total_limit} bytes "
+                            f"({RATIO} x the {stored} bytes of the bag's storage files on disk, or "
+                            "input.max_bytes)", src, hint="is it a compression bomb?")
+        assert pieces is not None
+        return pieces[0] if len(pieces) == 1 else b"".join(pieces)
+
+    return inflate
+
+
+def _bound_message_compression(reader, folder: Path, src: str) -> None:
+    """A ROS 2 bag compressed per message (zstd) would have each message inflated by
+    rosbags without a bound: the open reader's storages are wrapped so that each message is
+    inflated here instead, under the limits of :func:`_zstd_inflater` (in the same pass,
+    not in a check before it), and rosbags is told the messages are no longer compressed."""
+    inner = getattr(reader, "storage", None)
+    meta = getattr(inner, "metadata", None)
+    if getattr(meta, "compression_mode", None) != "message":
+        return
+    storages = getattr(inner, "storages", None)
+    if not isinstance(storages, list) or not hasattr(meta, "_replace"):
+        raise DataError("a bag compressed per message cannot be read with bounded memory by "
+                        "this version of rosbags", src,
+                        hint="decompress it with `ros2 bag convert`, or install rosbags 0.11")
+    from insproc.io.limits import on_disk_bytes
+
+    names = _metadata_files(folder) or []
+    stored = sum(on_disk_bytes(os.stat(folder / n)) for n in names if (folder / n).is_file())
+    inflate = _zstd_inflater(src, stored)
+    inner.storages = [_InflatingStorage(s, inflate) for s in storages]
+    inner.metadata = meta._replace(compression_mode=None)
 
 
 def _bounded_ros1_reader(target: Path):

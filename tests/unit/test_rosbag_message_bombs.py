@@ -1,0 +1,94 @@
+"""ROS 2 bags compressed per message (zstd): a normal one reads as the uncompressed bag, a
+message that inflates to 300 MB is refused in one line naming the bag, the topic and the limit,
+at a bounded peak RSS of `insproc run`, and all the messages together are bounded as well."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import insproc.io.limits as limits
+from insproc.errors import DataError
+from insproc.io.rosbag_input import read_rosbag
+from tests import bombs
+from tests.rosbag_helpers import (mcap_messages, replace_first_message, write_ros2_bag,
+                                  zstd_frame_of_repeated_byte)
+
+BOMB_BYTES = 300 * 1024**2
+PEAK_RSS_MB = 200.0
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    return tmp_path_factory.mktemp("message_bombs")
+
+
+@pytest.fixture(scope="module")
+def messages(folder):
+    return mcap_messages(bombs.imu_mcap(folder / "ok.mcap", seconds=20.0))
+
+
+@pytest.fixture(scope="module")
+def plain(folder, messages):
+    return read_rosbag(write_ros2_bag(folder / "plain", messages)).imu
+
+
+@pytest.fixture(scope="module")
+def bomb(folder, messages):
+    bag = write_ros2_bag(folder / "bomb", messages, compression="message")
+    frame = zstd_frame_of_repeated_byte(BOMB_BYTES)
+    assert len(frame) < 64 * 1024
+    replace_first_message(bag, "/imu", frame)
+    return bag
+
+
+@pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
+def test_message_compressed_bag_reads_as_the_uncompressed_one(folder, messages, plain, storage):
+    bag = write_ros2_bag(folder / f"msg_{storage}", messages, storage=storage,
+                         compression="message")
+    assert "compression_mode: message" in (bag / "metadata.yaml").read_text()
+    imu = read_rosbag(bag).imu
+    assert len(imu) == len(plain) == 2000
+    for name in ("time", "gyro", "accel"):
+        assert np.array_equal(getattr(imu, name), getattr(plain, name)), name
+
+
+def test_message_that_inflates_to_300_mb_is_refused(bomb):
+    with pytest.raises(DataError) as info:
+        read_rosbag(bomb)
+    text = info.value.message
+    assert "topic /imu" in text and f"more than {limits.FLOOR_BYTES} bytes" in text, text
+    assert info.value.source == str(bomb)
+
+
+def test_all_messages_together_are_bounded(folder, messages):
+    bag = write_ros2_bag(folder / "total", messages, compression="message")
+    limits.set_max_bytes(20_000)             # above any one message, below their sum
+    try:
+        with pytest.raises(DataError, match="zstd messages inflate to more than 20000 bytes"):
+            read_rosbag(bag)
+    finally:
+        limits.set_max_bytes(None)
+
+
+def test_message_limit_applies_to_mcap_storage(folder, messages, monkeypatch):
+    import insproc.io.mcap_stream as mcap_stream
+
+    bag = write_ros2_bag(folder / "small_limit", messages, storage="mcap",
+                         compression="message")
+    monkeypatch.setattr(mcap_stream, "MAX_CHUNK_BYTES", 64)      # below one IMU message
+    with pytest.raises(DataError, match=r"topic /(imu|fix): a zstd message .* more than 64 "):
+        read_rosbag(bag)
+
+
+def test_run_refuses_the_bomb_in_one_line_with_bounded_memory(bomb, folder):
+    out = folder / "out-bomb"
+    rc, err, peak_mb = bombs.run_measured(bombs.command("run", bomb, out), folder)
+    assert rc is not None, "insproc run was still running after 60 s"
+    lines = err.strip().splitlines()
+    assert rc == 2, err
+    assert len(lines) == 1 and lines[0].startswith("insproc: error: "), err
+    assert "topic /imu" in lines[0] and bomb.name in lines[0], err
+    assert f"more than {limits.FLOOR_BYTES} bytes" in lines[0], err
+    assert peak_mb <= PEAK_RSS_MB, f"peak RSS {peak_mb:.0f} MB"
+    assert not (out / "run.json").exists()
