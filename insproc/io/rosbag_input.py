@@ -48,7 +48,7 @@ BATCH_BYTES = 1 << 23
 #: zero bytes after a batch (the decoder reads fixed-size blocks of invalid rows at offset 0)
 _PAD = bytes(512)
 #: most bytes a zstd message is inflated by at once
-_PIECE = 1 << 20
+_PIECE = 1 << 18
 
 
 def _head(path, n: int = 16) -> bytes | None:
@@ -264,11 +264,16 @@ def _zstd_inflater(src: str, stored: int):
     else:
         from backports import zstd
 
-    from insproc.io.limits import RATIO, allowance
+    from insproc.io.limits import FLOOR_BYTES, RATIO, allowance
     from insproc.io.mcap_stream import MAX_CHUNK_BYTES
 
     total_limit = allowance(stored)
     total = 0
+
+    def over_total() -> DataError:
+        return DataError(f"the zstd messages inflate to more than {total_limit} bytes ({RATIO} "
+                         f"x the {stored} bytes of the bag's storage files on disk, or "
+                         "input.max_bytes)", src, hint="is it a compression bomb?")
 
     def frames(data: bytes, cap: int, keep: int, topic: str) -> tuple[int, list[bytes] | None]:
         """(bytes, pieces) of the message; pieces None once more than ``keep`` bytes."""
@@ -296,8 +301,21 @@ def _zstd_inflater(src: str, stored: int):
             if not rest:
                 return size, pieces
 
+    Decompressor, ZstdError = zstd.ZstdDecompressor, zstd.ZstdError
+    small = min(_PIECE, MAX_CHUNK_BYTES, FLOOR_BYTES, total_limit)   # within any message's cap
+
     def inflate(data: bytes, topic: str) -> bytes:
         nonlocal total
+        decomp = Decompressor()                  # most messages: one small frame, at once
+        try:
+            out = decomp.decompress(data, small)
+        except ZstdError:
+            out = None
+        if out is not None and decomp.eof and not decomp.unused_data:
+            total += len(out)
+            if total > total_limit:
+                raise over_total()
+            return out
         cap = min(MAX_CHUNK_BYTES, allowance(len(data)))
         try:
             size, pieces = frames(data, cap, _PIECE, topic)
@@ -308,9 +326,7 @@ def _zstd_inflater(src: str, stored: int):
                             src) from None
         total += size
         if total > total_limit:
-            raise DataError(f"the zstd messages inflate to more than {total_limit} bytes "
-                            f"({RATIO} x the {stored} bytes of the bag's storage files on disk, or "
-                            "input.max_bytes)", src, hint="is it a compression bomb?")
+            raise over_total()
         assert pieces is not None
         return pieces[0] if len(pieces) == 1 else b"".join(pieces)
 

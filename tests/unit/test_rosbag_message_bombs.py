@@ -61,6 +61,34 @@ def test_message_that_inflates_to_300_mb_is_refused(bomb):
     assert info.value.source == str(bomb)
 
 
+def test_message_of_many_frames_is_bounded_over_all_its_frames(folder, messages):
+    bag = write_ros2_bag(folder / "frames", messages, compression="message")
+    replace_first_message(bag, "/imu", bombs.zstd_of_zeros(BOMB_BYTES))   # 64 MiB frames
+    with pytest.raises(DataError, match=f"topic /imu: .* more than {limits.FLOOR_BYTES} bytes"):
+        read_rosbag(bag)
+
+
+def test_large_and_multi_frame_messages_inflate_whole():
+    """Below its limit a message is given whole, over the pieces it is inflated in and over
+    its frames (as zstandard inflates it)."""
+    import zstandard
+
+    from insproc.io.rosbag_input import _zstd_inflater
+
+    inflate = _zstd_inflater("bag", stored=10**6)
+    rng = np.random.default_rng(1)
+    text = rng.integers(0, 4, 3 * 1024**2, dtype=np.uint8).tobytes()      # > one piece
+    one = zstandard.ZstdCompressor().compress(text)
+    two = one + zstandard.ZstdCompressor().compress(b"tail")
+    assert inflate(one, "/imu") == text
+    assert inflate(two, "/imu") == zstandard.ZstdDecompressor().stream_reader(
+        two, read_across_frames=True).read() == text + b"tail"
+    with pytest.raises(DataError, match="cannot be decompressed"):
+        inflate(one + b"junk", "/imu")
+    with pytest.raises(DataError, match="truncated"):
+        inflate(one[:-10], "/imu")
+
+
 def test_all_messages_together_are_bounded(folder, messages):
     bag = write_ros2_bag(folder / "total", messages, compression="message")
     limits.set_max_bytes(20_000)             # above any one message, below their sum
