@@ -20,6 +20,12 @@ The bag is streamed in time order; messages are collected per input into buffers
 samples, not with the bag; the ROS 1 reader of ``rosbags`` keeps the bag's message index
 (a few tens of bytes per message).  A bag that cannot be read (not a bag, truncated, not
 indexed, a damaged chunk or database) is one :class:`~insproc.errors.DataError`.
+
+Compressed data inflate to bounded sizes (:mod:`insproc.io.limits`): a ROS 1 bz2 or lz4
+chunk, a ROS 2 storage file compressed per file (checked as a stream before rosbags inflates
+it to a temporary file), and each zstd message of a ROS 2 bag compressed per message
+(inflated here, in pieces, in place of rosbags' unbounded decompression; the refusal names
+the topic).
 """
 
 from __future__ import annotations
