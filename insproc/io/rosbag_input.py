@@ -30,6 +30,7 @@ the topic).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 from pathlib import Path
@@ -183,7 +184,8 @@ def _open(kind: str, target: Path, src: str):
             try:
                 _bound_message_compression(reader, target, src)
             except BaseException:
-                reader.close()
+                with contextlib.suppress(Exception):
+                    reader.close()
                 raise
             return reader
         else:
@@ -203,10 +205,9 @@ def _open(kind: str, target: Path, src: str):
     return reader
 
 
-def _check_compressed_files(folder: Path, src: str) -> None:
-    """A ROS 2 bag compressed per file (zstd) is inflated to a temporary file when opened:
-    each storage file is first decompressed as a stream, without keeping it, and refused when
-    it gives more than :func:`insproc.io.limits.allowance` of its size on disk."""
+def _compression(folder: Path) -> tuple[str, list[str]] | None:
+    """(compression mode in lower case, "" for none; storage files) of a ROS 2 bag folder's
+    ``metadata.yaml`` (None: unreadable)."""
     import yaml
 
     try:
@@ -215,7 +216,18 @@ def _check_compressed_files(folder: Path, src: str) -> None:
         mode = str(info.get("compression_mode") or "").lower()
         files = [str(f) for f in info.get("relative_file_paths") or []]
     except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+        return None
+    return mode, files
+
+
+def _check_compressed_files(folder: Path, src: str) -> None:
+    """A ROS 2 bag compressed per file (zstd) is inflated to a temporary file when opened:
+    each storage file is first decompressed as a stream, without keeping it, and refused when
+    it gives more than :func:`insproc.io.limits.allowance` of its size on disk."""
+    found = _compression(folder)
+    if found is None:
         return                                   # the reader says what is wrong
+    mode, files = found
     if mode != "file":
         return
     import zstandard
@@ -346,10 +358,12 @@ def _bound_message_compression(reader, folder: Path, src: str) -> None:
     not in a check before it), and rosbags is told the messages are no longer compressed."""
     inner = getattr(reader, "storage", None)
     meta = getattr(inner, "metadata", None)
-    if getattr(meta, "compression_mode", None) != "message":
+    found = _compression(folder)
+    said = getattr(meta, "compression_mode", None)
+    if said != "message" and (found is None or found[0] != "message"):
         return
     storages = getattr(inner, "storages", None)
-    if not isinstance(storages, list) or not hasattr(meta, "_replace"):
+    if said != "message" or not isinstance(storages, list) or not hasattr(meta, "_replace"):
         raise DataError("a bag compressed per message cannot be read with bounded memory by "
                         "this version of rosbags", src,
                         hint="decompress it with `ros2 bag convert`, or install rosbags 0.11")

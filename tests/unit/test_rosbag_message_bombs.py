@@ -120,3 +120,20 @@ def test_run_refuses_the_bomb_in_one_line_with_bounded_memory(bomb, folder):
     assert f"more than {limits.FLOOR_BYTES} bytes" in lines[0], err
     assert peak_mb <= PEAK_RSS_MB, f"peak RSS {peak_mb:.0f} MB"
     assert not (out / "run.json").exists()
+
+
+def test_message_compressed_bag_refused_when_rosbags_cannot_be_bounded(folder, messages,
+                                                                        monkeypatch):
+    """A rosbags whose reader holds its storages otherwise: refused, not read unbounded."""
+    from rosbags.rosbag2.reader import DirectoryReader
+
+    bag = write_ros2_bag(folder / "other_rosbags", messages, compression="message")
+    opened = DirectoryReader.open
+
+    def open_(self):
+        opened(self)
+        self.storages = tuple(self.storages)
+
+    monkeypatch.setattr(DirectoryReader, "open", open_)
+    with pytest.raises(DataError, match="cannot be read with bounded memory"):
+        read_rosbag(bag)
