@@ -903,9 +903,30 @@ def read_trajectory(
     traj = _read_trajectory_pieces(path, max_bytes)
     if traj is not None:
         return traj
+    return _read_trajectory_whole(path, max_bytes)
+
+
+def read_trajectory_pieces(
+    path: str | os.PathLike[str], *, max_bytes: int | None = None
+) -> list[Trajectory]:
+    """:func:`read_trajectory` as a list of consecutive pieces (one per
+    :data:`TRAJECTORY_PIECE_BYTES` of a long plain file, else one), each with its own
+    arrays: a caller can let the rows it has used go (the report's comparison with a
+    reference).  The values and errors are those of :func:`read_trajectory`."""
+    pieces = _read_trajectory_pieces(path, max_bytes, as_pieces=True)
+    return pieces if pieces is not None else [_read_trajectory_whole(path, max_bytes)]
+
+
+def _read_trajectory_whole(path: Any, max_bytes: int | None) -> Trajectory:
     table = _prepare(path, None, "trajectory", TRAJECTORY_FIELDS, "trajectory", max_bytes)
     fields, seen = _trajectory_fields(table)
     _, si = _parse(table, fields, _trajectory_convert, _TRAJ_UNITS.get)  # type: ignore[arg-type]
+    return _trajectory_from(si, fields, seen, table.source)
+
+
+def _trajectory_from(si: Mapping[str, np.ndarray], fields: list[_Field], seen: dict[str, int],
+                     source: str) -> Trajectory:
+    """The Trajectory of parsed SI columns."""
     euler = np.column_stack([si["roll"], si["pitch"], si["yaw"]])
     names = {f.name for f in fields}
 
@@ -918,7 +939,7 @@ def read_trajectory(
         C_b_n=euler_to_dcm(euler),
         sigma_r_n=vec(_TRAJ_SIGMA_GROUPS[0]), sigma_v_n=vec(_TRAJ_SIGMA_GROUPS[1]),
         sigma_euler=vec(_TRAJ_SIGMA_GROUPS[2]),
-        extra={name: si[name] for name in seen}, source=table.source,
+        extra={name: si[name] for name in seen}, source=source,
     )
 
 
@@ -945,9 +966,11 @@ def _file_pieces(handle: Any, size: int) -> Iterator[bytes]:
         yield data if cut == len(data) else data[:cut]
 
 
-def _read_trajectory_pieces(path: Any, max_bytes: int | None) -> Trajectory | None:
-    """:func:`read_trajectory` of a long, plain, regular file in pieces; None when the file
-    is not one or a piece is not plain numbers (the caller then reads it whole)."""
+def _read_trajectory_pieces(path: Any, max_bytes: int | None, as_pieces: bool = False
+                            ) -> Any:
+    """:func:`read_trajectory` of a long, plain, regular file in pieces (``as_pieces``: as
+    a list of them); None when the file is not one or a piece is not plain numbers (the
+    caller then reads it whole)."""
     from insproc.io.limits import check_file, max_input_bytes, on_disk_bytes
 
     if str(path) == "-":
@@ -978,21 +1001,27 @@ def _read_trajectory_pieces(path: Any, max_bytes: int | None) -> Trajectory | No
                 rows, last = rows + block.count(b"\n"), block[-1:]
             rows += last != b"\n"
             handle.seek(table.body_pos)
-            return _fill_trajectory(_file_pieces(handle, piece), table, fields, seen, rows)
+            return _fill_trajectory(_file_pieces(handle, piece), table, fields, seen, rows,
+                                    as_pieces)
     except (DataError, OSError):
         return None
 
 
 def _fill_trajectory(pieces: Iterator[bytes], table: _Table, fields: list[_Field],
-                     seen: dict[str, int], rows: int) -> Trajectory | None:
+                     seen: dict[str, int], rows: int, as_pieces: bool = False) -> Any:
     """The Trajectory of the pieces (each whole lines of data rows), parsed one at a time
-    into arrays of ``rows`` (at least the rows there are); None at anything unusual."""
+    into arrays of ``rows`` (at least the rows there are), or (``as_pieces``) the list of
+    the pieces' Trajectories; None at anything unusual."""
     names = {f.name for f in fields}
     groups = [(attr, group) for attr, group in zip(("sigma_r_n", "sigma_v_n", "sigma_euler"),
                                                    _TRAJ_SIGMA_GROUPS) if group[0] in names]
+    if as_pieces:
+        rows = 0
     out = {name: np.empty(rows) for name in ("time", "lat", "lon", "height", *seen)}
     v_eb_n, C_b_n = np.empty((rows, 3)), np.empty((rows, 3, 3))
     sigmas = {attr: np.empty((rows, 3)) for attr, _ in groups}
+    parts: list[Trajectory] = []
+    last = -np.inf
     a = 0
     for data in pieces:
         end = _end_of_content(data, 0, len(data))
@@ -1009,8 +1038,16 @@ def _fill_trajectory(pieces: Iterator[bytes], table: _Table, fields: list[_Field
             return None
         t = si["time"]
         b = a + t.size
-        if b > rows or (a > 0 and not t[0] > out["time"][a - 1]):
+        if not t[0] > last or (b > rows and not as_pieces):
             return None                 # the whole read says where time goes back
+        last = t[-1]
+        if as_pieces:
+            try:
+                parts.append(_trajectory_from(si, fields, seen, table.source))
+            except DataError:
+                return None
+            a = b
+            continue
         for name in out:
             out[name][a:b] = si[name]
         v_eb_n[a:b] = np.column_stack([si["vel_n"], si["vel_e"], si["vel_d"]])
@@ -1020,6 +1057,8 @@ def _fill_trajectory(pieces: Iterator[bytes], table: _Table, fields: list[_Field
         a = b
     if a == 0:
         return None
+    if as_pieces:
+        return parts
 
     def cut(x: np.ndarray) -> np.ndarray:
         return x if a == rows else x[:a].copy()

@@ -31,7 +31,7 @@ from insproc import __version__
 from insproc.errors import DataError
 from insproc.report.metrics import (
     DEFAULT_MIN_OVERLAP, EXPECTED_INSIDE, SIGMA_LEVELS, Comparison, compare, finite_or_none,
-    normalise_windows,
+    ReferencePieces, normalise_windows,
 )
 from insproc.report.summary import (
     BIAS_GROUPS, SEVERITIES, bias_summary, gnss_summary, innovation_summary, normalise_events,
@@ -755,7 +755,7 @@ def _track_points(reference: Trajectory) -> Trajectory:
     from insproc.report.figures import _stride
 
     step = _stride(len(reference)).step
-    if step == 1:
+    if step == 1 and isinstance(reference, Trajectory):
         return reference
     return reference.take(slice(None, None, step))
 
@@ -890,26 +890,29 @@ def build_report(
     files = dict((info or {}).get("files") or {})
     event_list = normalise_events(events)
     comparison = None
+    full = isinstance(reference, (Trajectory, ReferencePieces))
     if isinstance(trajectory, Trajectory) or not hasattr(trajectory, "chunks") or \
-            (reference is not None and not isinstance(reference, Trajectory)):
+            (reference is not None and not full):
         # a trajectory in memory, or a positions-only reference (compared at its own epochs)
         traj = plotted = motion = _materialise(trajectory)
         if reference is not None:
             comparison = compare(traj, reference, outages=windows, l_ba_b=l_ba_b,
                                  min_overlap=min_overlap, max_gap_s=max_gap_s)
     else:       # in pieces (the smoother's rendered trajectory): one pass, never whole
+        if reference is not None:       # before the pass, which may let the reference go
+            reference_summary = trajectory_summary(reference)
+            track_reference = _track_points(reference)
         traj = digest_trajectory(trajectory, reference, outages=windows, l_ba_b=l_ba_b,
                                  min_overlap=min_overlap, max_gap_s=max_gap_s,
                                  motion=innovations is not None, stats=False)
         plotted, motion, comparison = traj.thin, traj.motion, traj.comparison
     inputs: dict[str, Any] = {"trajectory": trajectory_summary(traj)}
-    if reference is not None:
+    if reference is not None and isinstance(traj, TrajectoryDigest):
+        # compared: the track map's points are all it needs now (a caller that passes it
+        # on, not keeping it, frees the whole reference here)
+        inputs["reference"], reference = reference_summary, track_reference
+    elif reference is not None:
         inputs["reference"] = trajectory_summary(reference)
-        if comparison is not None and isinstance(reference, Trajectory) and \
-                hasattr(trajectory, "chunks") and not isinstance(trajectory, Trajectory):
-            # compared: the track map's points are all it needs now (a caller that passes
-            # it on, not keeping it, frees the whole reference here)
-            reference = _track_points(reference)
     if isinstance(traj, TrajectoryDigest) and traj.stats_of is not None:
         comparison = traj.stats_of(comparison)
     if gnss is not None:

@@ -573,6 +573,8 @@ def compare(
         The reference has fewer than two epochs, the two do not overlap in time, or they
         overlap on less than ``min_overlap`` of the trajectory's epochs.
     """
+    if isinstance(reference, ReferencePieces):
+        reference = reference.whole()
     if not isinstance(reference, Trajectory):
         return compare_positions(trajectory, reference, outages=outages, l_ba_b=l_ba_b,
                                  min_overlap=min_overlap, max_gap_s=max_gap_s)
@@ -582,6 +584,79 @@ def compare(
         raise DataError("the trajectory has no epochs", trajectory.source)
     builder.add(trajectory)
     return builder.finish()
+
+
+class ReferencePieces:
+    """A full reference in consecutive pieces (:func:`insproc.io.csv.read_trajectory_pieces`),
+    for :class:`ComparisonBuilder`, which lets each piece go once the trajectory has passed
+    it (:meth:`release_before`): a long truth is then never whole in memory beside the
+    comparison's arrays.  It answers as a :class:`~insproc.timeseries.Trajectory` would for
+    ``len``, ``time``, ``source``, ``take`` (a slice) and, while no piece is let go, the
+    other fields (each a concatenation)."""
+
+    def __init__(self, pieces: Sequence[Trajectory]) -> None:
+        if not pieces:
+            raise ValueError("no pieces")
+        self.pieces: list[Trajectory | None] = list(pieces)
+        self.starts = np.cumsum([0] + [len(q) for q in pieces])
+        self.time = np.concatenate([q.time for q in pieces])
+        self.time.flags.writeable = False
+        self.source = pieces[0].source
+
+    def __len__(self) -> int:
+        return int(self.time.size)
+
+    def _field(self, name: str) -> Any:
+        return None if getattr(self._first(), name) is None else getattr(self.whole(), name)
+
+    def _first(self) -> Trajectory:
+        if self.pieces[0] is None:
+            raise ValueError("the reference's first rows were let go (ReferencePieces)")
+        return self.pieces[0]
+
+    L_b = property(lambda self: self._field("L_b"))
+    lambda_b = property(lambda self: self._field("lambda_b"))
+    h_b = property(lambda self: self._field("h_b"))
+    v_eb_n = property(lambda self: self._field("v_eb_n"))
+    C_b_n = property(lambda self: self._field("C_b_n"))
+    sigma_r_n = property(lambda self: self._field("sigma_r_n"))
+    sigma_v_n = property(lambda self: self._field("sigma_v_n"))
+    sigma_euler = property(lambda self: self._field("sigma_euler"))
+    extra = property(lambda self: self.whole().extra)
+
+    def whole(self) -> Trajectory:
+        """The reference as one Trajectory (ValueError once a piece was let go)."""
+        return self.take(slice(None))
+
+    def take(self, index: slice) -> Trajectory:
+        """The rows of ``index`` (a slice, any step) as one Trajectory of copies."""
+        if not isinstance(index, slice):
+            raise TypeError("ReferencePieces.take takes a slice")
+        start, stop, step = index.indices(len(self))
+        parts = []
+        for k, piece in enumerate(self.pieces):
+            s0, s1 = int(self.starts[k]), int(self.starts[k + 1])
+            lo, hi = max(start, s0), min(stop, s1)
+            if lo >= hi:
+                continue
+            first = start + -(-(lo - start) // step) * step     # the first row of the step
+            if first >= hi:
+                continue
+            if piece is None:
+                raise ValueError("rows of the reference already let go were asked for "
+                                 "(ReferencePieces)")
+            parts.append(piece.take(slice(first - s0, hi - s0, step)))
+        if not parts:
+            return self._first().take(slice(0, 0))
+        return Trajectory.concatenate(parts)
+
+    def release_before(self, row: int) -> None:
+        """Let go of the pieces that end at or before ``row``."""
+        for k in range(len(self.pieces)):
+            if self.starts[k + 1] <= row:
+                self.pieces[k] = None
+            else:
+                break
 
 
 class ComparisonBuilder:
@@ -619,6 +694,8 @@ class ComparisonBuilder:
         if len(reference) < 2:
             raise DataError("the reference has fewer than two epochs", reference.source)
         self.reference, self.l_ba_b, self.min_overlap = reference, l_ba_b, float(min_overlap)
+        if l_ba_b is not None and isinstance(reference, ReferencePieces):
+            reference = reference.whole()
         self.ref = reference if l_ba_b is None else reference_at_imu(reference, l_ba_b)
         rt = self.ref.time
         self.max_gap_s = GAP_FACTOR * float(np.median(np.diff(rt))) if max_gap_s is None \
@@ -665,8 +742,11 @@ class ComparisonBuilder:
         t = part.time
         lo = int(np.clip(np.searchsorted(rt, t[0], side="right") - 1, 0, rt.size - 2))
         hi = int(np.clip(np.searchsorted(rt, t[-1], side="right") - 1, 0, rt.size - 2))
-        ref = self.ref if lo == 0 and hi + 2 >= rt.size else self.ref.take(slice(lo, min(hi + 3, rt.size)))
+        ref = self.ref if lo == 0 and hi + 2 >= rt.size and isinstance(self.ref, Trajectory) \
+            else self.ref.take(slice(lo, min(hi + 3, rt.size)))
         ref_i = interpolate_trajectory(ref, t)
+        if isinstance(self.ref, ReferencePieces):   # the pieces behind this one: let go
+            self.ref.release_before(lo)
         dr = ned_position_error(part.L_b, part.lambda_b, part.h_b, ref_i.L_b, ref_i.lambda_b,
                                 ref_i.h_b)
         dv = part.v_eb_n - ref_i.v_eb_n

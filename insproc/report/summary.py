@@ -72,7 +72,8 @@ def trajectory_summary(trajectory) -> dict:
     sigmas can be there."""
     out = series_summary(trajectory.time)
     out["source"] = trajectory.source
-    positions_only = not hasattr(trajectory, "C_b_n")
+    # (the class first: a reference in pieces would assemble its attitude to answer)
+    positions_only = not (hasattr(type(trajectory), "C_b_n") or hasattr(trajectory, "C_b_n"))
     if positions_only:
         out["kind"] = "positions"
     out["sigmas"] = {"position": trajectory.sigma_r_n is not None,

@@ -84,3 +84,17 @@ def test_damage_is_said_as_by_the_whole_read(tmp_path, monkeypatch, damage):
     else:
         assert damage == "blank_lines" and np.array_equal(expected.time, got.time) \
             and len(got) == 20000
+
+
+def test_read_as_pieces_is_the_whole_read_cut(written, monkeypatch):
+    whole = _read(written, 1 << 40, monkeypatch)
+    monkeypatch.setattr(csv_io, "TRAJECTORY_PIECE_BYTES", written.stat().st_size // 7)
+    pieces = csv_io.read_trajectory_pieces(written)
+    assert len(pieces) >= 7
+    joined = Trajectory.concatenate(pieces)
+    for name in ("time", "L_b", "lambda_b", "h_b", "v_eb_n", "C_b_n", "sigma_r_n"):
+        a, b = getattr(whole, name), getattr(joined, name)
+        assert (a is None) == (b is None) and (a is None or np.array_equal(a, b)), name
+    assert whole.extra.keys() == joined.extra.keys()
+    monkeypatch.setattr(csv_io, "TRAJECTORY_PIECE_BYTES", 1 << 40)   # short: one piece
+    assert len(csv_io.read_trajectory_pieces(written)) == 1
