@@ -566,12 +566,19 @@ def _with_status(traj, status, columns=None):
 
 
 def _read_truth(truth_path, cfg):
-    """The reference of ``--truth`` (insproc.io.reference), None without one."""
+    """The reference of ``--truth`` (insproc.io.reference), None without one; a full
+    trajectory in pieces that the report's comparison lets go as it passes them."""
     if truth_path is None:
         return None
-    from insproc.io.reference import read_reference
+    from insproc.io.reference import read_reference, reference_layout
 
-    return read_reference(truth_path, cfg.values.get("truth.format"))[0]
+    fmt = cfg.values.get("truth.format")
+    if reference_layout(truth_path, fmt).reader == "trajectory":
+        from insproc.io.csv import read_trajectory_pieces
+        from insproc.report.metrics import ReferencePieces
+
+        return ReferencePieces(read_trajectory_pieces(truth_path))
+    return read_reference(truth_path, fmt)[0]
 
 
 def _report(result, gnss, truth: list, cfg, figures: bool):
