@@ -269,3 +269,13 @@ def finish_with_findings(ctx, findings) -> int:
     if code and ctx is not None:
         ctx.exit(code)
     return code
+
+
+def validate_before_data(cfg) -> None:
+    """:func:`insproc.pipeline.config.check_before_data` of a run config, the IMU file sniffed
+    for a message log (MCAP, ROS bag): what ``config validate``, ``check`` and ``run`` refuse
+    before any log is read."""
+    from insproc.io.mcap_input import is_mcap
+    from insproc.pipeline.config import check_before_data
+
+    check_before_data(cfg, message_log=cfg.imu.file is not None and is_mcap(cfg.imu.file))

@@ -159,10 +159,10 @@ def read_logs(cfg, *, imu: bool = True, gnss: bool = True, mag: bool = True,
     if imu or out.gnss is not None:
         from dataclasses import replace
 
-        from insproc.integrity.physical import check_physical
+        from insproc.pipeline.run import physical_checks
         from insproc.pipeline.config import InputConfig
 
-        found = check_physical(out.cfg if imu else replace(out.cfg, imu=InputConfig()),
+        found = physical_checks(out.cfg if imu else replace(out.cfg, imu=InputConfig()),
                                out.imu if imu else None, out.gnss, rows=out.rows,
                                mag=out.mag)
         out.events += found if strapdown else [e for e in found if e.type != "sample_rate"]

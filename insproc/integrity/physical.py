@@ -242,7 +242,7 @@ def _gyro_rest_bound(spec, sigmas: float) -> float:
 
 
 def check_angular_rate(imu: ImuData, config=None, *, spec=None, gnss=None,
-                       platform: str | None = None) -> None:
+                       platform: str | None = None, rest=None) -> None:
     """DataError when the gyros are in deg/s read as rad/s.
 
     At rest (with an IMU spec that gives a gyro bias 1-sigma): the mean rate over the
@@ -266,7 +266,7 @@ def check_angular_rate(imu: ImuData, config=None, *, spec=None, gnss=None,
         head = int(np.searchsorted(imu.time, float(imu.time[0]) + _REST_SEARCH_S))
         head = max(head, 2)
         with np.errstate(over="ignore", invalid="ignore"):     # a 1e308 cell: not at rest
-            rest = _rest_mask(imu.take(slice(0, head)), config, gnss) & ok[:head]
+            rest = _rest_mask(imu.take(slice(0, head)), rest) & ok[:head]
         if np.count_nonzero(rest) * dt >= _MIN_REST_S:
             sigmas = 15.0 if config is None else float(config["integrity.guard_bias_sigmas"])
             # the rate about the horizontal, across the mean specific force (gravity at
@@ -303,20 +303,19 @@ def check_angular_rate(imu: ImuData, config=None, *, spec=None, gnss=None,
 
 
 def _envelope_of(platform: str | None) -> str:
-    from insproc.pipeline.run import _PLATFORM_ENVELOPE
+    from insproc.integrity.solution import PLATFORM_ENVELOPES
 
-    return _PLATFORM_ENVELOPE.get(str(platform), "any")
+    return PLATFORM_ENVELOPES.get(str(platform), "any")
 
 
-def _rest_mask(imu: ImuData, config, gnss) -> np.ndarray:
-    """Stationary samples for the gyro test: the configured detector (zupt.*, GNSS speed) with
-    the angular-rate threshold raised to 10 deg/s; without a config its defaults."""
+def _rest_mask(imu: ImuData, rest) -> np.ndarray:
+    """Stationary samples for the gyro test: ``rest(imu, gyro_threshold)`` (the run's
+    configured detector) with the angular-rate threshold raised to 10 deg/s; without one the
+    detector's defaults."""
     from insproc.estimation.detectors import stationary_mask
 
-    if config is not None:
-        from insproc.pipeline.align import stationary_samples
-
-        return stationary_samples(config, imu, gnss, gyro_threshold=_REST_GYRO_THRESHOLD)
+    if rest is not None:
+        return rest(imu, _REST_GYRO_THRESHOLD)
     f_b, w_b = imu.as_rates()
     return stationary_mask(imu.time, f_b, w_b, window_s=0.5, accel_threshold=0.05,
                            gyro_threshold=_REST_GYRO_THRESHOLD)
@@ -449,7 +448,7 @@ def _lines_of(rows: dict | None, name: str):
 
 
 def check_physical(config, imu: ImuData | None, gnss=None, *, rows: dict | None = None,
-                   spec: Any = "config", mag=None) -> list[IntegrityEvent]:
+                   spec: Any = None, mag=None, rest=None) -> list[IntegrityEvent]:
     """Every physical check of a run's inputs, in the order a user fixes them; the refusals
     raise, the findings are returned.
 
@@ -468,7 +467,10 @@ def check_physical(config, imu: ImuData | None, gnss=None, *, rows: dict | None 
         Per input, the lines of its records (the readers' ``rows``), for the line of a GNSS
         sigma.
     spec : ImuErrorSpec or None, optional
-        The IMU spec; default: that of the config (none when it has none).
+        The IMU spec (of imu.grade / imu.errors; insproc.pipeline.run.physical_checks gives
+        the config's).
+    rest : callable(imu, gyro_threshold) -> bool array, optional
+        The run's stationary detector (default: the detector's defaults).
 
     Returns
     -------
@@ -480,8 +482,6 @@ def check_physical(config, imu: ImuData | None, gnss=None, *, rows: dict | None 
     DataError
         Unusable input: one line with the file and the key that fixes it.
     """
-    if spec == "config":
-        spec = _spec_of(config)
     platform = config.raw.get("platform") if config is not None else None
     start = None if config is None else config.start
     end = None if config is None else config.end
@@ -499,7 +499,7 @@ def check_physical(config, imu: ImuData | None, gnss=None, *, rows: dict | None 
     with np.errstate(over="ignore", invalid="ignore"):    # a 1e308 value is the checks' own
         check_time_units(imu)
         check_specific_force(imu)
-        check_angular_rate(imu, config, spec=spec, gnss=gnss, platform=platform)
+        check_angular_rate(imu, config, spec=spec, gnss=gnss, platform=platform, rest=rest)
     if gnss is not None:
         check_gnss_sigmas(gnss, lines=_lines_of(rows, "gnss"))
         check_frozen(imu, gnss)
@@ -510,16 +510,3 @@ def check_physical(config, imu: ImuData | None, gnss=None, *, rows: dict | None 
     if mag is not None:                 # the magnetometer shares the IMU's clock
         check_overlap(imu, mag, what="magnetometer")
     return check_sample_rate(imu, platform)
-
-
-def _spec_of(config):
-    """The IMU spec of a run config (imu.grade, imu.errors), None without one."""
-    if config is None:
-        return None
-    from insproc.errors import ConfigError
-    from insproc.pipeline.run import imu_spec
-
-    try:
-        return imu_spec(config)
-    except ConfigError:
-        return None

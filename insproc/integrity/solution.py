@@ -25,7 +25,7 @@ import numpy as np
 from insproc.integrity.events import IntegrityEvent
 from insproc.stats import chi2_isf
 
-__all__ = ["ENVELOPES", "STATUS_BITS", "check_envelope", "bias_spec_sigma", "check_biases",
+__all__ = ["ENVELOPES", "PLATFORM_ENVELOPES", "STATUS_BITS", "check_envelope", "bias_spec_sigma", "check_biases",
            "check_nis_windows", "check_covariance", "status_bits"]
 
 #: Operational envelope per platform: max speed [m/s], max angular rate [rad/s], height band [m].
@@ -36,6 +36,11 @@ ENVELOPES: dict[str, dict[str, float]] = {
     "aircraft": {"speed": 350.0, "rate": np.radians(360.0), "h_min": -500.0, "h_max": 20000.0},
     "any": {"speed": 1000.0, "rate": np.radians(2000.0), "h_min": -1.0e4, "h_max": 1.0e5},
 }
+
+#: The envelope of each platform preset (the others: "any").
+PLATFORM_ENVELOPES: dict[str, str] = {"car": "car", "pedestrian-foot": "pedestrian",
+                                      "pedestrian-body": "pedestrian", "ship": "ship",
+                                      "aircraft": "aircraft"}
 
 #: Bits of the status column (an integer; 0 = nothing to report).
 STATUS_BITS: dict[int, str] = {

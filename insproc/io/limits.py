@@ -33,7 +33,7 @@ from typing import Any, BinaryIO, Iterator
 
 from insproc.errors import DataError
 
-__all__ = [
+__all__ = ["read_head", 
     "DEFAULT_MAX_BYTES",
     "ENV_MAX_BYTES",
     "FLOOR_BYTES",
@@ -423,6 +423,38 @@ def read_input(path: Any, max_bytes: int | None = None, what: str = "file", *,
                     raise _refuse_total(source, limit, stored, ceiling)
                 return source, data
             return source, _read_opened(handle, source, st, ceiling)
+    except PermissionError:
+        raise DataError(f"permission denied reading {source!r}", source,
+                        hint="check the file's permissions") from None
+    except OSError as exc:
+        raise DataError(f"cannot read {source!r}: {exc.strerror or exc}", source) from None
+
+
+def read_head(path: Any, size: int, what: str = "file") -> tuple[str, bytes]:
+    """(source name, at most the first ``size`` bytes) of a text input, gzip and zstd
+    decompressed: what a reader sniffs a header or a layout from, without reading the rest
+    (standard input, which cannot be read twice, is read whole by :func:`read_input`)."""
+    if str(path) == STDIO:
+        source, data = read_input(path, what=what)
+        return source, data[:size]
+    source = str(path)
+    check_file(path, what)
+    try:
+        with open(path, "rb") as stream:
+            first = stream.read(4)
+            if first[:2] == _GZIP_MAGIC:
+                pieces: Iterator[bytes] = _gzip_chunks(first, stream, source)
+            elif first[:4] == _ZSTD_MAGIC:
+                pieces = _zstd_chunks(first, stream, source)
+            else:
+                return source, first + stream.read(max(0, size - len(first)))
+            out, total = [], 0
+            for piece in pieces:
+                out.append(piece)
+                total += len(piece)
+                if total >= size:
+                    break
+            return source, b"".join(out)[:size]
     except PermissionError:
         raise DataError(f"permission denied reading {source!r}", source,
                         hint="check the file's permissions") from None

@@ -44,16 +44,14 @@ import json
 import os
 import re
 import shutil
-import signal
 import stat
 import sys
-import threading
 import time
 import uuid
 from pathlib import Path
-from typing import Iterator
 
 from insproc.errors import InsprocError
+from insproc.pipeline.lifetime import deferred_signals
 
 __all__ = ["OutputDir", "remove_leftovers", "deferred_signals", "process_alive", "config_inputs",
            "manifest_problems", "remove_dead_temps"]
@@ -120,32 +118,6 @@ def process_alive(pid: int, since: float | None = None) -> bool:
     return True
 
 
-@contextlib.contextmanager
-def deferred_signals() -> Iterator[None]:
-    """SIGINT and SIGTERM held back for the block, then handled as they would have been.
-
-    Only the main thread can change handlers; elsewhere the block runs as it is."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    pending: list[int] = []
-    wanted = [s for s in (signal.SIGINT, signal.SIGTERM)]
-    old = {}
-    try:
-        for sig in wanted:
-            old[sig] = signal.signal(sig, lambda signum, _frame: pending.append(signum))
-    except ValueError:          # not the main interpreter
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
-        yield
-        return
-    try:
-        yield
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
-        for sig in dict.fromkeys(pending):
-            signal.raise_signal(sig)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -103,9 +103,9 @@ def _key(name: str) -> tuple[str, str | None]:
 
 def _head_lines(path: Any) -> tuple[str, list[str]]:
     """(source, the first lines) of a file (gzip allowed)."""
-    from insproc.io.csv import MAX_DECOMPRESSED_BYTES, _load
+    from insproc.io.limits import read_head
 
-    source, data = _load(path, MAX_DECOMPRESSED_BYTES)
+    source, data = read_head(path, _HEAD_BYTES + 1, "reference file")
     lines = data[:_HEAD_BYTES].decode("utf-8-sig", errors="replace").splitlines()
     if len(data) > _HEAD_BYTES and len(lines) > 1:
         lines = lines[:-1]                          # the last one may be cut

@@ -682,7 +682,7 @@ def _pool_round(fn, jobs, workers, on_result, on_failure) -> tuple[list, list]:
                 on_result(jobs[k], value)
             finished.add(k)
     except BaseException:  # an interrupt: stop the workers now, their logs are lost
-        from insproc.io.outputs import deferred_signals
+        from insproc.pipeline.lifetime import deferred_signals
 
         with deferred_signals():        # a second Ctrl-C must not leave workers behind
             _stop_workers(list((getattr(pool, "_processes", None) or {}).values()))
@@ -774,7 +774,7 @@ def _run_dask(fn, jobs, workers, scheduler, on_result, on_failure) -> None:
             client.cancel([f for f, _ in futures.values()])
             raise
     finally:
-        from insproc.io.outputs import deferred_signals
+        from insproc.pipeline.lifetime import deferred_signals
 
         with deferred_signals():    # the cluster's workers end before the batch does
             if interrupted:         # the cluster's complaints about its stopped work: none

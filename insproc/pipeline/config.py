@@ -541,7 +541,7 @@ def _yaml_scalar(value: Any) -> str:
     return str(value)
 
 
-def check_before_data(config: RunConfig) -> None:
+def check_before_data(config: RunConfig, *, message_log: bool = False) -> None:
     """Every check of ``insproc run`` that needs the config alone, before any log is read:
     ``insproc config validate``, ``check`` and ``run`` call it, so that a config one accepts
     the others do not refuse for its keys later.
@@ -555,13 +555,14 @@ def check_before_data(config: RunConfig) -> None:
     process noise is zero and the smoother's covariance singular); imu.estimate_time_offset has a GNSS log; filter.autotune has the
     filter; pdr.aiding is not given with wheel odometry from a CSV.
 
+    ``message_log``: the IMU file is an MCAP or ROS bag (which may bring its own GNSS: whether
+    the run filters is then not decided here); the caller sniffs it (insproc.io.mcap_input).
+
     Raises
     ------
     ConfigError
         With ``source`` the key path (or the file that does not exist).
     """
-    from insproc.io.mcap_input import is_mcap
-
     for key in ("imu.file", "gnss.file", "mag.file", "odometry.file"):
         path = config[key]
         if path is None or str(path) == "-":
@@ -569,7 +570,7 @@ def check_before_data(config: RunConfig) -> None:
         if not Path(path).exists():
             raise ConfigError(f"file '{path}' not found", source=key,
                               hint="check the path (relative to the config file's folder)")
-        if Path(path).is_dir() and not is_mcap(path):         # a ROS 2 bag is a folder
+        if Path(path).is_dir() and not (Path(path) / "metadata.yaml").is_file():  # ROS 2 bag
             raise ConfigError(f"'{path}' is a directory, not a log file", source=key,
                               hint="give the path of a log file (CSV, MCAP, ROS bag)")
     spec = None
@@ -581,7 +582,6 @@ def check_before_data(config: RunConfig) -> None:
         from insproc.pipeline.pdr import step_model_from_config
 
         step_model_from_config(config)
-    message_log = config.imu.file is not None and is_mcap(config.imu.file)
     has_gnss = config.gnss.file is not None
     will_filter = config["filter.enabled"]
     if will_filter is None and not message_log:   # a message log may bring GNSS: undecided

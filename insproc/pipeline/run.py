@@ -184,7 +184,7 @@ def run(
         inputs = _time_outliers(config, inputs)
     given = (config, inputs)            # as called: an autotune round may repeat the run
     # units, gravity, Earth rate, GNSS sigmas and overlap: refused here; a slow IMU a finding
-    physical = tuple(check_physical(config, inputs.imu, inputs.gnss, mag=inputs.mag))
+    physical = tuple(physical_checks(config, inputs.imu, inputs.gnss, mag=inputs.mag))
     clock_imu, clock_record = apply_imu_time_offset(config, inputs.imu, inputs.gnss)
     if clock_record is not None:
         inputs = replace(inputs, imu=clock_imu)
@@ -468,6 +468,25 @@ def _merged(parts: list, offsets: list[int]) -> RunResult:
         forward_epochs=joined([r.forward_epochs for r in results], offsets))
 
 
+def physical_checks(config: RunConfig, imu: ImuData | None, gnss: GnssData | None = None, *,
+                    rows: dict | None = None, mag: MagData | None = None) -> list:
+    """The physical checks of the inputs (insproc.integrity.physical.check_physical) with
+    the run config's IMU spec and stationary detector: what ``run``, ``check`` and the other
+    commands reading an IMU refuse (raised) or flag (returned) before any filtering."""
+    from insproc.pipeline.align import stationary_samples
+
+    try:
+        spec = imu_spec(config) if config is not None else None
+    except ConfigError:
+        spec = None
+
+    def rest(part: ImuData, gyro_threshold: float):
+        return stationary_samples(config, part, gnss, gyro_threshold=gyro_threshold)
+
+    return check_physical(config, imu, gnss, rows=rows, mag=mag, spec=spec,
+                          rest=rest if config is not None else None)
+
+
 def input_checks(config: RunConfig, imu: ImuData | None, gnss: GnssData | None,
                  mag: MagData | None, extra: tuple = ()):
     """The input checks of insproc.integrity.inputs on the loaded logs (in the IMU's sensor
@@ -542,8 +561,6 @@ def _exclude(checks, imu: ImuData, gnss: GnssData | None, mag: MagData | None):
     return imu, gnss, mag
 
 
-_PLATFORM_ENVELOPE = {"car": "car", "pedestrian-foot": "pedestrian", "pedestrian-body": "pedestrian",
-                      "ship": "ship", "aircraft": "aircraft"}
 
 
 def integrity_record(config: RunConfig, checks, result: RunResult, imu: ImuData,
@@ -553,12 +570,12 @@ def integrity_record(config: RunConfig, checks, result: RunResult, imu: ImuData,
     ``reader_events``: the readers' (RunInputs.events), which stand for the input checks'
     when those are off (integrity.input_checks: false)."""
     from insproc.integrity.events import events_summary, verdict
-    from insproc.integrity.solution import (ENVELOPES, STATUS_BITS, check_biases,
+    from insproc.integrity.solution import (ENVELOPES, PLATFORM_ENVELOPES, STATUS_BITS, check_biases,
                                             check_covariance, check_envelope, check_nis_windows)
 
     # without the input checks, the readers' events still say what they left out
     events = list(checks.events) if checks is not None else list(reader_events)
-    platform = _PLATFORM_ENVELOPE.get(str(config.raw.get("platform")), "any")
+    platform = PLATFORM_ENVELOPES.get(str(config.raw.get("platform")), "any")
     traj = result.trajectory
     if hasattr(traj, "thin"):
         traj = traj.thin(max(1, len(traj) // 50000) * traj.every)

@@ -5,7 +5,6 @@ and `insproc run --truth`, against the errors the full truth gives at the same e
 from __future__ import annotations
 
 import json
-from dataclasses import replace
 
 import numpy as np
 import pytest

@@ -1,8 +1,5 @@
 """insproc simulate refuses scenarios too large to hold before it allocates anything."""
 
-import subprocess
-import sys
-
 import pytest
 
 from insproc.cli.main import cli
@@ -47,19 +44,13 @@ def test_refusal_costs_no_memory(tmp_path):
     """The 1e8 s scenario (10^10 samples, terabytes) is refused in the memory of the start-up."""
     scen = _scenario(tmp_path, segments="  - stationary: {duration: 9e5 s}\n"
                                         "  - turn: {angle: 1e9 deg, rate: 1 deg/s}")
-    code = ("import resource, sys\n"
-            "from insproc.cli.main import cli\n"
-            "try:\n"
-            "    cli(sys.argv[1:], prog_name='insproc')\n"
-            "except SystemExit as exc:\n"
-            "    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
-            "    print(peak, file=sys.stdout)\n"
-            "    raise\n")
-    proc = subprocess.run([sys.executable, "-c", code, "simulate", str(scen),
-                           "-o", str(tmp_path / "sim")], capture_output=True, text=True)
-    assert proc.returncode == 2, proc.stderr
-    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
-    assert int(proc.stdout.split()[-1]) / 1024 < 300        # MB: the start-up's, no arrays
+    from tests.bombs import run_measured
+
+    code, stderr, peak_mb = run_measured(["simulate", str(scen), "-o", str(tmp_path / "sim")],
+                                         cwd=tmp_path)
+    assert code == 2, stderr
+    assert "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1
+    assert peak_mb < 300                    # MB: the start-up's, no arrays
 
 
 def test_largest_accepted_scenario_is_not_refused(cli_runner, tmp_path):

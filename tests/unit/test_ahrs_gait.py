@@ -20,7 +20,6 @@ def test_gait_rows_predict_the_tilt_of_a_swinging_device():
     """A device rotating through a swing over the window, its attitude wrong by a small
     rotation delta psi (resolved in n) and its accelerometers biased: the mean specific force
     resolved with the wrong attitude has the horizontal components the rows predict."""
-    rng = np.random.default_rng(3)
     g = 9.81
     t = np.arange(0.0, 2.0, 0.01)
     C_true = euler_to_dcm(np.column_stack([np.radians(75.0) + 0.3 * np.sin(2 * np.pi * 1.0 * t),

@@ -40,7 +40,8 @@ def test_every_imported_distribution_is_a_runtime_dependency():
             else:
                 continue
             for top in tops:
-                if top in sys.stdlib_module_names or top == "insproc":
+                # compression (zstd): the standard library's from Python 3.14, backports.zstd before
+                if top in sys.stdlib_module_names or top in ("insproc", "compression"):
                     continue
                 dists = _names(of_module.get(top, [top]))
                 if not dists & runtime:

@@ -12,7 +12,6 @@ def _truth(n: int, sigmas: bool) -> Trajectory:
     rng = np.random.default_rng(3)
     t = 1000.0 + 0.005 * np.arange(n)
     euler = np.column_stack([0.1 * np.sin(t / 7), 0.05 * np.cos(t / 11), np.unwrap(t / 30) % 6.0 - 3.0])
-    extra = {"sigma_n": np.full(n, 0.02)} if sigmas else {}
     return Trajectory(time=t, L_b=np.radians(51.5) + 1e-7 * np.cumsum(rng.normal(size=n)),
                       lambda_b=np.radians(-0.1) + 1e-7 * np.cumsum(rng.normal(size=n)),
                       h_b=50 + rng.normal(size=n), v_eb_n=rng.normal(size=(n, 3)),

@@ -67,7 +67,8 @@ def batch_command(ctx: click.Context, sources: tuple[str, ...], outroot: str, co
     from insproc.errors import ConfigError
     from insproc.io.batch_files import (BatchLock, outputs_complete, read_record, read_summary,
                                         recover, write_summary)
-    from insproc.io.outputs import deferred_signals, remove_leftovers
+    from insproc.io.outputs import remove_leftovers
+    from insproc.pipeline.lifetime import deferred_signals
     from insproc.io.manifest import expand_sources, fingerprint
     from insproc.pipeline import batch as B
 

@@ -41,13 +41,13 @@ def check_command(ctx: click.Context, config: str | None, as_json: bool, all_eve
     from insproc.cli.common import finding_line, load_run_config, readdress_key
     from insproc.cli.logs import log_argument
     from insproc.errors import ConfigError
-    from insproc.pipeline.config import check_before_data
+    from insproc.cli.common import validate_before_data
 
     overrides, origin = collect_overrides(params)
     config = log_argument(config, overrides, origin)    # `insproc check log.bag`: the log
     cfg = load_run_config(config, overrides, origin)
     try:
-        check_before_data(cfg)              # what run refuses before it reads the logs
+        validate_before_data(cfg)              # what run refuses before it reads the logs
     except ConfigError as exc:
         raise readdress_key(exc, config, origin) from None
     report, findings = check_logs(cfg)

@@ -27,11 +27,11 @@ def validate(config: str) -> None:
     offset's GNSS log, autotune); exit 2 with the first problem."""
     from insproc.cli.common import load_run_config, readdress_key
     from insproc.errors import ConfigError
-    from insproc.pipeline.config import check_before_data
+    from insproc.cli.common import validate_before_data
 
     cfg = load_run_config(config, {}, {})
     try:
-        check_before_data(cfg)
+        validate_before_data(cfg)
     except ConfigError as exc:
         raise readdress_key(exc, config, {}) from None
     click.echo(f"{config}: ok")

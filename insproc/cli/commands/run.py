@@ -105,10 +105,10 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
         origin["filter.autotune"] = "--autotune" if params["autotune"] else "--no-autotune"
     cfg = load_run_config(config, overrides, origin)
     require_imu(cfg)
-    from insproc.pipeline.config import check_before_data
+    from insproc.cli.common import validate_before_data
 
     try:
-        check_before_data(cfg)      # those of `insproc config validate`, before any log is read
+        validate_before_data(cfg)      # those of `insproc config validate`, before any log is read
     except ConfigError as exc:
         raise readdress_key(exc, config, origin) from None
 
@@ -146,9 +146,9 @@ def run_command(ctx: click.Context, config: str | None, output_dir: str, mechani
                         max_bridge=tb["max_bridge"])
     imu, gnss, mag, odometry = (logs[k] for k in ("imu", "gnss", "mag", "odometry"))
     read_events += more
-    from insproc.integrity.physical import check_physical
+    from insproc.pipeline.run import physical_checks
 
-    check_physical(cfg, imu, gnss, rows=rows, mag=mag)   # refused with file and line (run() again: findings)
+    physical_checks(cfg, imu, gnss, rows=rows, mag=mag)   # refused with file and line (run() again: findings)
     if truth_path is not None:      # its layout now, its rows just before the report
         from insproc.io.reference import reference_layout
 
