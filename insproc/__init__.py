@@ -25,4 +25,4 @@ Quaternions
     scalar first, q_b_n corresponds to C_b_n.
 """
 
-__version__ = "0.3.0"
+__version__ = "0.4.0"
