@@ -190,3 +190,33 @@ def command(name: str, path: Path, out: Path) -> list[str]:
     if name == "check":
         return ["check", "--imu", str(path), "--imu-grade", "consumer"]
     return ["inspect", str(path)]
+
+
+#: The most a bomb may add to its command's start-up [MB] before the refusal.
+BOMB_MARGIN_MB = 50.0
+_STARTUP: dict[str, float] = {}
+
+
+def startup_mb(name: str, folder: Path) -> float:
+    """Peak RSS [MB] of ``insproc NAME`` refusing a header-only CSV: the start-up, the imports
+    and the reader, no data.  Shared libraries count with the pages the page cache holds
+    around them (a freshly installed environment maps more of them), so a bomb's own cost is
+    its peak above this."""
+    if name not in _STARTUP:
+        empty = folder / "header_only.csv"
+        empty.write_text("time,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z\n")
+        rc, err, peak = run_measured(command(name, empty, folder / "out-startup"), folder)
+        assert rc == 2, err
+        _STARTUP[name] = peak
+    return _STARTUP[name]
+
+
+def assert_bounded(peak_mb: float, name: str, folder: Path, limit_mb: float = 200.0,
+                   what: str = "") -> None:
+    """A bomb's peak RSS within ``limit_mb``, or, where the start-up alone is already above
+    ``limit_mb - BOMB_MARGIN_MB`` (an environment whose page cache maps more of the
+    libraries), within :data:`BOMB_MARGIN_MB` of the start-up."""
+    base = startup_mb(name, folder)
+    bound = max(limit_mb, base + BOMB_MARGIN_MB)
+    assert peak_mb <= bound, (f"{what}: peak RSS {peak_mb:.0f} MB, start-up {base:.0f} MB, "
+                              f"bound {bound:.0f} MB")

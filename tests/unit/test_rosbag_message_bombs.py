@@ -118,7 +118,7 @@ def test_run_refuses_the_bomb_in_one_line_with_bounded_memory(bomb, folder):
     assert len(lines) == 1 and lines[0].startswith("insproc: error: "), err
     assert "topic /imu" in lines[0] and bomb.name in lines[0], err
     assert f"more than {limits.FLOOR_BYTES} bytes" in lines[0], err
-    assert peak_mb <= PEAK_RSS_MB, f"peak RSS {peak_mb:.0f} MB"
+    bombs.assert_bounded(peak_mb, "run", folder, PEAK_RSS_MB, "ROS 2 message bomb")
     assert not (out / "run.json").exists()
 
 
