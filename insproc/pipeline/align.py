@@ -918,7 +918,7 @@ def tilt_findings(record: dict, platform: str | None, *, constrained: bool = Fal
                f"{platform} does not stand on its side; its {axis} axis points down, so the "
                "IMU's axes are not the vehicle's (x forward, y right, z down): give "
                "imu.format.axes (the sensor axes' directions in the vehicle, e.g. RUB)"
-               + (" or the vehicle constraints use the sensor case" if constrained else ""))]
+               + (" (else the vehicle constraints act on the sensor case)" if constrained else ""))]
 
 
 def _track_velocities(gnss: GnssData | None,
